@@ -1,0 +1,265 @@
+"""Frozen physical and simulation parameters of the BAUV.
+
+Every field carries its unit and source. Sources:
+
+* "Table N": the paper (`shared/paper/bauv-trajectory-tracking.txt`), Tables 1-6.
+* "MODEL A" / "MODEL B §x": `shared/MODEL.md`, which resolves the paper's garbles.
+* "[A]": an assumption of this project (the paper gives no value); each one says why.
+
+Derived quantities (mass matrix, damping, fin areas) are computed by functions and properties,
+never stored as dataclass defaults, so they cannot drift from the numbers they come from.
+
+Conventions (stated once for the whole package): SI units, NED earth frame (z points down),
+SNAME names; body axes at the centre of buoyancy; 4 DOF surge u, sway v, heave w, yaw r;
+roll and pitch neglected; neutrally buoyant.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+__all__ = [
+    "HullParams",
+    "CaudalFinParams",
+    "DorsalFinParams",
+    "CurrentParams",
+    "SimParams",
+    "CAPACITIES",
+    "mass_matrix",
+    "damping_linear",
+]
+
+
+def _check_finite(obj, names=None):
+    """Raise ValueError naming the first field of ``obj`` that is not a finite real number."""
+    for f in fields(obj):
+        if names is not None and f.name not in names:
+            continue
+        value = getattr(obj, f.name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        if not math.isfinite(value):
+            raise ValueError(
+                f"{type(obj).__name__}.{f.name} must be finite, got {value!r}"
+            )
+
+
+def _check_sign(obj, name, *, positive=False, negative=False, nonneg=False, nonpos=False):
+    value = getattr(obj, name)
+    ok = (
+        (not positive or value > 0)
+        and (not negative or value < 0)
+        and (not nonneg or value >= 0)
+        and (not nonpos or value <= 0)
+    )
+    if not ok:
+        want = (
+            "> 0" if positive else "< 0" if negative else ">= 0" if nonneg else "<= 0"
+        )
+        raise ValueError(f"{type(obj).__name__}.{name} must be {want}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class HullParams:
+    """Gertler-hull rigid body and hydrodynamic derivatives (dimensional, kg and s)."""
+
+    m: float = 320.0  # kg, paper Fig. 3 ("Mass: 320 Kg")
+    I_x: float = 8.8  # kg m^2, Table 6 (unused in 4 DOF; kept for the MODEL B §1.4 check)
+    I_z: float = 76.8  # kg m^2, Table 6
+    x_g: float = 0.075  # m, centre of gravity ahead of the CO, paper §2.4.3
+    X_u: float = -11.91  # kg/s, Table 6 (surge linear damping)
+    X_udot: float = -81.81  # kg, Table 6 (surge added mass)
+    Y_v: float = -32.05  # kg/s, Table 6 (sway linear damping)
+    Y_vdot: float = -235.62  # kg, Table 6 (sway added mass)
+    N_r: float = -83.23  # kg m^2/s, Table 6 (yaw linear damping; OCR lost the dot, MODEL B §1.3)
+    N_rdot: float = -49.55  # kg m^2, Table 6 (yaw added inertia)
+    # [A] MODEL A / B §1.2: calibrated so that tau_X = 100 N gives the paper's 2.57 m/s cruise
+    # (the linear X_u alone would give 8.40 m/s). Set to 0 for the purely linear surge.
+    X_uu: float = -10.506  # kg/m
+    # [A] MODEL B §1.4: heave by hull axisymmetry (Gertler hull, I_y = I_z in Table 6);
+    # the paper has no heave model.
+    Z_w: float = -32.05  # kg/s, = Y_v
+    Z_wdot: float = -235.62  # kg, = Y_vdot
+    # [A] MODEL B §1.3: Y_rdot = N_vdot = Y_r = N_v = 0 (not in Table 6).
+    rho: float = 1025.0  # kg/m^3, [A] sea water (the paper gives no density)
+
+    def __post_init__(self):
+        _check_finite(self)
+        for name in ("m", "I_z", "rho"):
+            _check_sign(self, name, positive=True)
+        for name in ("X_u", "Y_v", "N_r", "Z_w", "X_uu"):
+            _check_sign(self, name, nonpos=True)  # damping dissipates
+        for name in ("X_udot", "Y_vdot", "N_rdot", "Z_wdot"):
+            _check_sign(self, name, nonpos=True)  # added mass adds inertia
+        if self.X_u == 0 and self.X_uu == 0:
+            raise ValueError("HullParams: X_u and X_uu are both 0; surge would be undamped")
+        if not (self.m * self.x_g) ** 2 < (self.m - self.Y_vdot) * (self.I_z - self.N_rdot):
+            raise ValueError(
+                f"HullParams.x_g = {self.x_g!r} makes the sway-yaw mass matrix singular"
+            )
+
+
+@dataclass(frozen=True)
+class CaudalFinParams:
+    """NACA 63-015A caudal flapping foil (Table 1) and its assumed structure (MODEL B §1.1)."""
+
+    chord: float = 0.16  # m, Table 1
+    span: float = 0.2285  # m, Table 1 ("Breadth")
+    thickness: float = 0.03427  # m, Table 1 (15 % of the span, MODEL B §1.7 #14; unused)
+    f_max: float = 5.27  # Hz, Table 1 (maximum flapping frequency)
+    # [A] MODEL B §1.1: foil mass and inertia are not in the paper; a roughly neutrally buoyant
+    # solid 63-015 section.
+    mass: float = 0.6  # kg
+    # [A] MODEL B §1.1: pivot at the quarter chord, in semichords aft of mid-chord.
+    pivot: float = -0.5  # a_T, dimensionless
+    # [A] MODEL B §1.1: drive-inertia offset S_alpha (foil CG at the pivot).
+    static_moment: float = 0.0  # kg m
+    # [A] MODEL B §1.1 / §2: the Theodorsen theory is invalid at very large k; below this
+    # inflow speed the fin sees this speed.
+    min_inflow: float = 0.3  # m/s
+    # [A] Reverse thrust as a fraction of the forward capacity. A caudal fin reverses its
+    # thrust by vectoring its stroke (reversing the pitch-heave phase, as backing fish and
+    # fin-driven robots do); the paper's linear plant and PID assume a symmetric tau_X, and
+    # every default task (the figure-eight is flown at fixed heading) needs braking and
+    # backing. 0.0 gives a fin that can only push forward.
+    reverse_thrust_ratio: float = 1.0
+
+    def __post_init__(self):
+        _check_finite(self)
+        for name in ("chord", "span", "thickness", "f_max", "mass", "min_inflow"):
+            _check_sign(self, name, positive=True)
+        if not -1.0 <= self.pivot <= 1.0:
+            raise ValueError(
+                f"CaudalFinParams.pivot must lie in [-1, 1] semichords, got {self.pivot!r}"
+            )
+        if not 0.0 <= self.reverse_thrust_ratio <= 1.0:
+            raise ValueError(
+                "CaudalFinParams.reverse_thrust_ratio must lie in [0, 1], "
+                f"got {self.reverse_thrust_ratio!r}"
+            )
+
+    @property
+    def semichord(self) -> float:
+        """b = c/2 in m (the paper's "a")."""
+        return 0.5 * self.chord
+
+    @property
+    def inertia(self) -> float:
+        """I_alpha = m_f c^2 / 12 about the pivot, kg m^2 ([A] MODEL B §1.1)."""
+        return self.mass * self.chord**2 / 12.0
+
+    @property
+    def planform_area(self) -> float:
+        """Chord times span, m^2 (Table 1's 0.0757 m^2 is about the wetted area, B §1.7 #14)."""
+        return self.chord * self.span
+
+
+@dataclass(frozen=True)
+class DorsalFinParams:
+    """One dorsal fin of the pair (Table 3); the heave pair is a copy (MODEL B §1.4)."""
+
+    chord: float = 0.0796  # m, Table 3
+    span: float = 0.1592  # m, Table 3 ("Breadth")
+    thickness: float = 9.5588e-3  # m, Table 3 (12 % of chord; unused)
+    f_max: float = 6.0  # Hz, Table 3
+    n_fins: int = 2  # a pair, paper §2.3
+    # Phase between yaw and sway of the fin, rad, paper eqs. 3-4 (a = pi/2 in all experiments).
+    phase: float = math.pi / 2
+    # [A] Lever arm that turns the pair's differential stroke into a yaw moment, m: the fins'
+    # spanwise centre of pressure sits about one span from the hull axis. With the paper's
+    # 1 N m limit this is a 6.3 N differential force.
+    yaw_lever_arm: float = 0.1592  # m
+    min_inflow: float = 0.3  # m/s, as CaudalFinParams.min_inflow
+
+    def __post_init__(self):
+        _check_finite(self)
+        for name in ("chord", "span", "thickness", "f_max", "yaw_lever_arm", "min_inflow"):
+            _check_sign(self, name, positive=True)
+        if not isinstance(self.n_fins, int) or self.n_fins < 1:
+            raise ValueError(f"DorsalFinParams.n_fins must be an int >= 1, got {self.n_fins!r}")
+
+    @property
+    def semichord(self) -> float:
+        return 0.5 * self.chord
+
+
+# Nominal actuator capacities [tau_X N, tau_Y N, tau_Z N, tau_N N m]: MODEL A. tau_X = 100 N is
+# the caudal fin's design thrust (paper §2.2.1), tau_Y = 50 N and tau_N = 1 N m the dorsal pair
+# (paper §2.3.1), tau_Z = 50 N the horizontal copy of the dorsal pair ([A] MODEL B §1.4).
+CAPACITIES = np.array([100.0, 50.0, 50.0, 1.0])
+CAPACITIES.setflags(write=False)
+
+
+@dataclass(frozen=True)
+class CurrentParams:
+    """Ocean current (paper eq. 35; defaults MODEL A and B §1.6, §5)."""
+
+    speed: float = 0.3  # m/s, mean current speed V_c [A] MODEL B §5
+    direction: float = math.pi / 2  # rad, beta_c in NED (pi/2 = from west to east: cross-current)
+    mu: float = 0.05  # 1/s, Gauss-Markov rate (20 s correlation) [A] MODEL B §5
+    std: float = 0.05  # m/s, stationary standard deviation of V_c [A] MODEL B §5
+    speed_max: float = 1.0  # m/s, V_c is clipped to [0, speed_max] [A] MODEL B §5
+    # [A] optional direction random walk (Gauss-Markov on beta_c), MODEL B §5: mu 0.01, std 5 deg.
+    direction_mu: float = 0.01  # 1/s
+    direction_std: float = 0.0  # rad; 0 keeps the direction fixed (the default)
+
+    def __post_init__(self):
+        _check_finite(self)
+        for name in ("speed", "std", "direction_std"):
+            _check_sign(self, name, nonneg=True)
+        for name in ("mu", "direction_mu", "speed_max"):
+            _check_sign(self, name, positive=True)
+        if self.speed > self.speed_max:
+            raise ValueError(
+                f"CurrentParams.speed = {self.speed!r} exceeds speed_max = {self.speed_max!r}"
+            )
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Time stepping (MODEL A: dt = 0.05 s, RK4 inside; nothing is stiff)."""
+
+    dt: float = 0.05  # s, control step (MODEL A)
+    # RK4 steps of the hull per control step. One is enough: the hull's fastest eigenvalue is
+    # 0.9 1/s, so |lambda h| = 0.045 and RK4's local error is ~1e-9 of the state; MODEL B §5's
+    # 0.01 s sub-steps were sized for the foil (41 1/s), which the fin actuators integrate
+    # themselves ("fins-resolved" hands the hull one force per flapping sub-step).
+    substeps: int = 1
+
+    def __post_init__(self):
+        _check_finite(self)
+        _check_sign(self, "dt", positive=True)
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int):
+            raise ValueError(f"SimParams.substeps must be an int, got {self.substeps!r}")
+        if self.substeps < 1:
+            raise ValueError(f"SimParams.substeps must be >= 1, got {self.substeps!r}")
+
+    @property
+    def h(self) -> float:
+        """The RK4 sub-step, s."""
+        return self.dt / self.substeps
+
+
+def mass_matrix(hull: HullParams) -> np.ndarray:
+    """M = M_RB + M_A for nu = [u, v, w, r] (MODEL B §5).
+
+    Default: [[401.81, 0, 0, 0], [0, 555.62, 0, 24], [0, 0, 555.62, 0], [0, 24, 0, 126.35]].
+    """
+    mxg = hull.m * hull.x_g
+    return np.array(
+        [
+            [hull.m - hull.X_udot, 0.0, 0.0, 0.0],
+            [0.0, hull.m - hull.Y_vdot, 0.0, mxg],
+            [0.0, 0.0, hull.m - hull.Z_wdot, 0.0],
+            [0.0, mxg, 0.0, hull.I_z - hull.N_rdot],
+        ]
+    )
+
+
+def damping_linear(hull: HullParams) -> np.ndarray:
+    """Linear damping magnitudes [|X_u|, |Y_v|, |Z_w|, |N_r|] (kg/s, kg m^2/s)."""
+    return -np.array([hull.X_u, hull.Y_v, hull.Z_w, hull.N_r])
+

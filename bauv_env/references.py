@@ -1,0 +1,366 @@
+"""Reference trajectories with analytic velocity and acceleration, and a feasibility check.
+
+Every reference maps time t (s, a float or an array of shape (n,)) to (position, velocity,
+acceleration) in NED, each of shape (3,) or (n, 3), in m, m/s and m/s^2. Heading is held at
+psi_ref = 0 for all of them (MODEL A "heading": the only reading under which the paper's tasks
+can be flown; MODEL B §3).
+
+Defaults are MODEL A: the paper's shapes, time-scaled by omega = 0.15 rad/s so that the peak
+force demand stays within the fins' capacities (MODEL B §3: at the paper's omega = 1 rad/s the
+lemniscate needs 20x the available thrust).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import CAPACITIES, HullParams, mass_matrix
+
+__all__ = [
+    "Reference",
+    "Lemniscate",
+    "PaperLemniscate",
+    "Helix",
+    "Circle",
+    "Step",
+    "REFERENCES",
+    "make_reference",
+    "CallableReference",
+    "force_demand",
+    "feasibility",
+    "max_time_scale",
+]
+
+
+def _t(t):
+    t = np.asarray(t, dtype=float)
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"t must be finite, got {t!r}")
+    return t
+
+
+def _stack(x, y, z):
+    return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
+
+
+def _positive(owner, name, value):
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{owner}.{name} must be a finite number > 0, got {value!r}")
+
+
+class Reference:
+    """Base class: ``ref(t) -> (position, velocity, acceleration)``; ``period`` in s."""
+
+    name: str = "reference"
+    period: float = math.inf
+
+    def __call__(self, t):
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class Lemniscate(Reference):
+    """Figure-eight [A sin wt, A sin(wt/2), 0] through the origin (MODEL B §1.7 #15).
+
+    The default: A = 5 m, omega = 0.15 rad/s, period 4 pi / omega = 83.8 s.
+    """
+
+    amplitude: float = 5.0  # m, paper §4 ("5 units")
+    omega: float = 0.15  # rad/s, MODEL B §3 time scaling (the paper's 1 rad/s is infeasible)
+    name = "lemniscate"
+
+    def __post_init__(self):
+        _positive("Lemniscate", "amplitude", self.amplitude)
+        _positive("Lemniscate", "omega", self.omega)
+
+    @property
+    def period(self) -> float:
+        return 4.0 * math.pi / self.omega
+
+    def __call__(self, t):
+        t = _t(t)
+        A, w = self.amplitude, self.omega
+        s1, c1 = np.sin(w * t), np.cos(w * t)
+        s2, c2 = np.sin(0.5 * w * t), np.cos(0.5 * w * t)
+        zero = np.zeros_like(t)
+        return (
+            _stack(A * s1, A * s2, zero),
+            _stack(A * w * c1, 0.5 * A * w * c2, zero),
+            _stack(-A * w * w * s1, -0.25 * A * w * w * s2, zero),
+        )
+
+
+@dataclass(frozen=True)
+class PaperLemniscate(Reference):
+    """The paper's literal [A cos wt, A sin(wt/2), 0] (§4).
+
+    Not a figure-eight: cos wt = 1 - 2 sin^2(wt/2), so x = A - 2 y^2 / A, a parabolic arc flown
+    back and forth, starting 5 m from a vehicle at rest at the origin (MODEL B §1.7 #15).
+    """
+
+    amplitude: float = 5.0  # m
+    omega: float = 0.15  # rad/s
+    name = "paper_literal"
+
+    def __post_init__(self):
+        _positive("PaperLemniscate", "amplitude", self.amplitude)
+        _positive("PaperLemniscate", "omega", self.omega)
+
+    @property
+    def period(self) -> float:
+        return 4.0 * math.pi / self.omega
+
+    def __call__(self, t):
+        t = _t(t)
+        A, w = self.amplitude, self.omega
+        s1, c1 = np.sin(w * t), np.cos(w * t)
+        s2, c2 = np.sin(0.5 * w * t), np.cos(0.5 * w * t)
+        zero = np.zeros_like(t)
+        return (
+            _stack(A * c1, A * s2, zero),
+            _stack(-A * w * s1, 0.5 * A * w * c2, zero),
+            _stack(-A * w * w * c1, -0.25 * A * w * w * s2, zero),
+        )
+
+
+@dataclass(frozen=True)
+class Helix(Reference):
+    """[A cos wt, A sin wt, c t] (z down: the helix descends); the paper's [cos t, sin t, t]
+    time-scaled (MODEL A): A = 1 m, omega = 0.15 rad/s, c = 0.15 m/s; one turn is 41.9 s."""
+
+    amplitude: float = 1.0  # m, paper §4
+    omega: float = 0.15  # rad/s, MODEL B §3
+    climb_rate: float = 0.15  # m/s, = omega so that z = omega t as in the paper's z = t
+    name = "helix"
+
+    def __post_init__(self):
+        _positive("Helix", "amplitude", self.amplitude)
+        _positive("Helix", "omega", self.omega)
+        if not math.isfinite(self.climb_rate):
+            raise ValueError(f"Helix.climb_rate must be finite, got {self.climb_rate!r}")
+
+    @property
+    def period(self) -> float:
+        return 2.0 * math.pi / self.omega
+
+    def __call__(self, t):
+        t = _t(t)
+        A, w, c = self.amplitude, self.omega, self.climb_rate
+        s, co = np.sin(w * t), np.cos(w * t)
+        zero = np.zeros_like(t)
+        return (
+            _stack(A * co, A * s, c * t),
+            _stack(-A * w * s, A * w * co, c + zero),
+            _stack(-A * w * w * co, -A * w * w * s, zero),
+        )
+
+
+@dataclass(frozen=True)
+class Circle(Reference):
+    """Circle of radius A through the origin: [A sin wt, A (1 - cos wt), 0]."""
+
+    amplitude: float = 2.0  # m
+    omega: float = 0.15  # rad/s
+    name = "circle"
+
+    def __post_init__(self):
+        _positive("Circle", "amplitude", self.amplitude)
+        _positive("Circle", "omega", self.omega)
+
+    @property
+    def period(self) -> float:
+        return 2.0 * math.pi / self.omega
+
+    def __call__(self, t):
+        t = _t(t)
+        A, w = self.amplitude, self.omega
+        s, co = np.sin(w * t), np.cos(w * t)
+        zero = np.zeros_like(t)
+        return (
+            _stack(A * s, A * (1.0 - co), zero),
+            _stack(A * w * co, A * w * s, zero),
+            _stack(-A * w * w * s, A * w * w * co, zero),
+        )
+
+
+@dataclass(frozen=True)
+class Step(Reference):
+    """A set-point step: the target jumps from the origin to ``target`` (m, NED) at t = 0.
+
+    Default 1 m in y (sway), for rise time, settling time and overshoot. ``amplitude`` scales
+    the target; ``omega`` is unused (a step has no time scale). The episode lasts ``period``.
+    """
+
+    target: tuple[float, float, float] = (0.0, 1.0, 0.0)  # m
+    amplitude: float = 1.0  # scale of the target
+    duration: float = 60.0  # s, the paper's 60 s runs (MODEL B §5)
+    omega: float = 0.15  # unused; kept so every reference takes the same keywords
+    name = "step"
+
+    def __post_init__(self):
+        target = np.asarray(self.target, dtype=float)
+        if target.shape != (3,) or not np.all(np.isfinite(target)):
+            raise ValueError(f"Step.target must be 3 finite numbers, got {self.target!r}")
+        _positive("Step", "amplitude", self.amplitude)
+        _positive("Step", "duration", self.duration)
+
+    @property
+    def period(self) -> float:
+        return self.duration
+
+    def __call__(self, t):
+        t = _t(t)
+        target = self.amplitude * np.asarray(self.target, dtype=float)
+        ones = np.ones(t.shape + (1,))
+        return ones * target, ones * np.zeros(3), ones * np.zeros(3)
+
+
+REFERENCES: dict[str, type[Reference]] = {
+    "lemniscate": Lemniscate,
+    "paper_literal": PaperLemniscate,
+    "helix": Helix,
+    "circle": Circle,
+    "step": Step,
+}
+
+
+class CallableReference(Reference):
+    """Wraps a user callable t -> (position, velocity, acceleration), checking its output."""
+
+    name = "custom"
+
+    def __init__(self, fn: Callable, period: float = 60.0):
+        if not callable(fn):
+            raise TypeError(f"trajectory must be a reference name or a callable, got {fn!r}")
+        _positive("CallableReference", "period", period)
+        self.fn = fn
+        self.period = float(period)
+        self(0.0)  # fail now, at construction, rather than in the middle of an episode
+
+    def __call__(self, t):
+        out = self.fn(t)
+        if not (isinstance(out, tuple) and len(out) == 3):
+            raise ValueError(
+                "trajectory callable must return (position, velocity, acceleration), "
+                f"got {type(out).__name__}"
+            )
+        expected = np.shape(t) + (3,)
+        arrays = []
+        for label, value in zip(("position", "velocity", "acceleration"), out, strict=True):
+            value = np.asarray(value, dtype=float)
+            if value.shape != expected:
+                raise ValueError(
+                    f"trajectory callable's {label} must have shape {expected}, got {value.shape}"
+                )
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"trajectory callable's {label} is not finite at t = {t!r}")
+            arrays.append(value)
+        return tuple(arrays)
+
+
+def make_reference(trajectory="lemniscate", **kwargs) -> Reference:
+    """Build a reference by name (``REFERENCES``) with keyword overrides, or wrap a callable.
+
+    Keywords a reference does not take are rejected, naming the reference and what it takes.
+    """
+    if isinstance(trajectory, Reference):
+        return trajectory
+    if callable(trajectory):
+        return CallableReference(trajectory, **kwargs)
+    if trajectory not in REFERENCES:
+        near = difflib.get_close_matches(str(trajectory), REFERENCES, n=1)
+        hint = f"; did you mean {near[0]!r}?" if near else ""
+        raise ValueError(
+            f"trajectory must be one of {tuple(REFERENCES)} or a callable, got {trajectory!r}{hint}"
+        )
+    cls = REFERENCES[trajectory]
+    accepted = set(cls.__dataclass_fields__)
+    unknown = set(kwargs) - accepted
+    if unknown:
+        raise ValueError(
+            f"reference {trajectory!r} takes {sorted(accepted)}, got unknown {sorted(unknown)}"
+        )
+    return cls(**kwargs)
+
+
+def force_demand(
+    reference: Reference,
+    t,
+    *,
+    hull: HullParams | None = None,
+    current_ned=(0.0, 0.0, 0.0),
+    surge_quadratic: bool = True,
+) -> np.ndarray:
+    """Generalized force [tau_X, tau_Y, tau_Z, tau_N] needed to fly ``reference`` exactly.
+
+    Inverse dynamics at psi = 0 and r = 0 (MODEL B §3): the body axes are the NED axes, the
+    relative velocity is the reference velocity minus the current, and
+    tau = M a_ref + C_RB(nu_r) nu_r + D(nu_r) nu_r, from the same equations the plant steps.
+    """
+    from .hull import HullModel  # local: hull imports nothing from here, keep it one-way
+
+    model = HullModel(hull or HullParams(), surge_quadratic=surge_quadratic)
+    _, vel, acc = reference(t)
+    nu_r = np.concatenate([vel - np.asarray(current_ned, float), np.zeros(vel.shape[:-1] + (1,))],
+                          axis=-1)  # fmt: skip
+    nu_dot = np.concatenate([acc, np.zeros(acc.shape[:-1] + (1,))], axis=-1)
+    free = model.acceleration(nu_r, np.zeros_like(nu_r))  # = -M^-1 (C + D) nu_r
+    return (nu_dot - free) @ mass_matrix(model.params).T
+
+
+def feasibility(
+    reference: Reference,
+    *,
+    hull: HullParams | None = None,
+    capacities=CAPACITIES,
+    current_ned=(0.0, 0.0, 0.0),
+    surge_quadratic: bool = True,
+    n_samples: int = 4001,
+) -> dict:
+    """Peak force demand of each channel over one period against its capacity.
+
+    Returns ``{"peak": (4,), "capacity": (4,), "ratio": (4,), "feasible": bool}`` with channels
+    [tau_X N, tau_Y N, tau_Z N, tau_N N m]; ``ratio`` > 1 means the channel must saturate.
+    """
+    period = reference.period if math.isfinite(reference.period) else 60.0
+    t = np.linspace(0.0, period, n_samples)
+    tau = force_demand(
+        reference, t, hull=hull, current_ned=current_ned, surge_quadratic=surge_quadratic
+    )
+    peak = np.max(np.abs(tau), axis=0)
+    capacities = np.asarray(capacities, float)
+    ratio = peak / capacities
+    return {
+        "peak": peak,
+        "capacity": capacities,
+        "ratio": ratio,
+        "feasible": bool(np.all(ratio <= 1)),
+    }
+
+
+def max_time_scale(
+    trajectory: str, *, margin: float = 0.8, amplitude: float | None = None, **kwargs
+) -> float:
+    """Largest omega (rad/s) at which every channel's peak demand is <= margin x capacity.
+
+    Found by bisection (the demand grows monotonically with omega). MODEL B §3 gives 0.163 for
+    the lemniscate and 0.183 for the helix at margin 0.8, both bound by tau_N.
+    """
+    extra = {} if amplitude is None else {"amplitude": amplitude}
+
+    def worst(omega):
+        ref = make_reference(trajectory, omega=omega, **extra)
+        return float(np.max(feasibility(ref, **kwargs)["ratio"]))
+
+    lo, hi = 1e-4, 10.0
+    if worst(lo) > margin:
+        return 0.0
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if worst(mid) <= margin else (lo, mid)
+    return lo
