@@ -126,10 +126,22 @@ class CaudalFinParams:
     # every default task (the figure-eight is flown at fixed heading) needs braking and
     # backing. 0.0 gives a fin that can only push forward.
     reverse_thrust_ratio: float = 1.0
+    # [A] MODEL B §5 (actuator lag T_a ~ 0.2 s, about one 5.27 Hz cycle): the flapping
+    # amplitude follows its command with a first-order lag of this many flapping periods,
+    # T_a = amplitude_lag_cycles / f_max (0.190 s by default).
+    amplitude_lag_cycles: float = 1.0  # cycles
 
     def __post_init__(self):
         _check_finite(self)
-        for name in ("chord", "span", "thickness", "f_max", "mass", "min_inflow"):
+        for name in (
+            "chord",
+            "span",
+            "thickness",
+            "f_max",
+            "mass",
+            "min_inflow",
+            "amplitude_lag_cycles",
+        ):
             _check_sign(self, name, positive=True)
         if not -1.0 <= self.pivot <= 1.0:
             raise ValueError(
@@ -156,6 +168,11 @@ class CaudalFinParams:
         """Chord times span, m^2 (Table 1's 0.0757 m^2 is about the wetted area, B §1.7 #14)."""
         return self.chord * self.span
 
+    @property
+    def amplitude_time_constant(self) -> float:
+        """T_a = amplitude_lag_cycles / f_max, s: lag of the flapping amplitude ([A] B §5)."""
+        return self.amplitude_lag_cycles / self.f_max
+
 
 @dataclass(frozen=True)
 class DorsalFinParams:
@@ -173,17 +190,53 @@ class DorsalFinParams:
     # 1 N m limit this is a 6.3 N differential force.
     yaw_lever_arm: float = 0.1592  # m
     min_inflow: float = 0.3  # m/s, as CaudalFinParams.min_inflow
+    # [A] Structure of one fin for the Theodorsen foil model (fins.py), not in the paper:
+    # the caudal fin's 0.6 kg scaled by chord^2 x span x thickness ratio (12 % vs 15 %),
+    # 0.6 * (0.0796/0.16)^2 * (0.1592/0.2285) * (0.12/0.15) = 0.083 kg.
+    mass: float = 0.083  # kg
+    pivot: float = -0.5  # a_T, semichords aft of mid-chord (quarter chord, as the caudal fin)
+    static_moment: float = 0.0  # kg m, S_alpha (CG at the pivot, as the caudal fin)
+    amplitude_lag_cycles: float = 1.0  # cycles, as CaudalFinParams.amplitude_lag_cycles
 
     def __post_init__(self):
         _check_finite(self)
-        for name in ("chord", "span", "thickness", "f_max", "yaw_lever_arm", "min_inflow"):
+        for name in (
+            "chord",
+            "span",
+            "thickness",
+            "f_max",
+            "yaw_lever_arm",
+            "min_inflow",
+            "mass",
+            "amplitude_lag_cycles",
+        ):
             _check_sign(self, name, positive=True)
         if not isinstance(self.n_fins, int) or self.n_fins < 1:
             raise ValueError(f"DorsalFinParams.n_fins must be an int >= 1, got {self.n_fins!r}")
+        if not -1.0 <= self.pivot <= 1.0:
+            raise ValueError(
+                f"DorsalFinParams.pivot must lie in [-1, 1] semichords, got {self.pivot!r}"
+            )
 
     @property
     def semichord(self) -> float:
+        """b = c/2 in m."""
         return 0.5 * self.chord
+
+    @property
+    def inertia(self) -> float:
+        """I_alpha = m_f c^2 / 12 about the pivot, kg m^2 ([A], as CaudalFinParams.inertia)."""
+        return self.mass * self.chord**2 / 12.0
+
+    @property
+    def planform_area(self) -> float:
+        """Chord times span of one fin, m^2."""
+        return self.chord * self.span
+
+    @property
+    def amplitude_time_constant(self) -> float:
+        """T_a = amplitude_lag_cycles / f_max, s (0.167 s by default)."""
+        return self.amplitude_lag_cycles / self.f_max
 
 
 # Nominal actuator capacities [tau_X N, tau_Y N, tau_Z N, tau_N N m]: MODEL A. tau_X = 100 N is

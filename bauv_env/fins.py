@@ -1,0 +1,759 @@
+"""Flapping-foil physics of the caudal fin and the dorsal (and heave) fin pairs.
+
+Each fin is a rigid foil in heave h and pitch alpha, in Theodorsen's typical-section signs
+(h positive down, alpha nose-up, lift L positive up; MODEL B §1.1), with span s_p, semichord
+b, pivot a_T (semichords aft of mid-chord), mass m_f, static moment S_alpha and inertia
+I_alpha. Strip theory: the 2-D per-unit-span loads times the span (no aspect-ratio correction;
+MODEL B §1.1 says a 3-D correction would lower the thrust further).
+
+What is here
+------------
+* :func:`foil_matrices` -- the 7-state LTI model (MODEL B §1.1) driven by [F_h, tau_alpha],
+  with the Theodorsen filter of :mod:`bauv_env.theodorsen`; :func:`foil_receptance` is the
+  exact-C(k) frequency response it approximates.
+* :class:`FlappingKinematics` -- prescribed harmonic motion. The fins are always driven by
+  prescribed kinematics (a servo tracks h(t), alpha(t)), never by a constant open-loop force:
+  the open-loop foil has a double zero eigenvalue and drifts (MODEL B §1.1).
+* :func:`foil_performance` -- Garrick's (1936) cycle-mean thrust from phasors, the drive
+  force and torque by inverse dynamics, the mean power, efficiency, C_X, C_P, Strouhal number.
+* :func:`pure_heave_thrust`, :func:`heave_amplitude_for_thrust` -- the closed form for pure
+  heave, T = pi rho b s_p omega^2 h0^2 |C(k)|^2, vectorised (the actuator tables use it).
+* :func:`simulate_flapping` -- the time-resolved lift and thrust: RK4 of the Theodorsen
+  filter states under prescribed h(t), alpha(t).
+* :func:`dorsal_stroke`, :func:`pair_mean_force`, :func:`pair_mean_moment` -- the dorsal pair
+  (paper eqs. 3-4) and its horizontal copy, the heave pair (MODEL B §1.4).
+
+Kinematics convention
+---------------------
+h(t) = h0 sin(omega t) and alpha(t) = alpha0 sin(omega t + phi), as the paper's eq. 3. A
+harmonic signal x(t) = Im(x_hat e^(i omega t)) has the phasor x_hat (h_hat = h0,
+alpha_hat = alpha0 e^(i phi)); the mean of a product of two of them over a cycle is
+Re(x_hat conj(y_hat)) / 2. With h positive down, feathering (the pitch reducing the angle of
+attack that the heave velocity makes) needs phi near -pi/2: pitch lags heave by a quarter cycle.
+
+Dorsal fins: modelling choice [A]
+---------------------------------
+The paper gives the dorsal stroke (eqs. 3-4: sway s(t) = s0 sin(omega t), yaw
+y(t) = y0 cos(omega t), i.e. phase a = pi/2, f <= 6 Hz) and says the pair makes the side force
+F_f and the yaw moment N_f, but not how. Here each dorsal fin is the same kind of flapping foil
+as the caudal fin (dorsal geometry, Theodorsen + Garrick strip theory): the fin's sway is its
+heave and its yaw its pitch. A flapping foil's mean force is a thrust along its chord; the
+pair's mean force is taken to be *vectored* (the stroke plane turned, as rowing pectoral fins
+do) so that
+
+* the common-mode (sway) component of the stroke, the same on both fins, makes the side force
+  F_f = n_fins T_bar (:func:`pair_mean_force`), and
+* the differential (yaw) component, opposite on the two fins, makes a differential force
+  dF = F_1 - F_2 = n_fins T_bar at the lever arm ``DorsalFinParams.yaw_lever_arm``, so
+  N_f = yaw_lever_arm n_fins T_bar (:func:`pair_mean_moment`).
+
+The two components are treated as independent strokes (their cross terms are neglected), and
+the oscillating lateral lift of the fins (zero mean) is not applied to the hull. The heave pair
+is a copy of the dorsal pair mounted horizontally, making tau_Z = n_fins T_bar the same way.
+
+Profile drag (1/2 rho U^2 S C_D0, MODEL B §1.1) is not subtracted: the hull's calibrated drag
+(MODEL B §1.2) is a whole-vehicle figure.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from bauv_env.params import CaudalFinParams, DorsalFinParams
+from bauv_env.theodorsen import theodorsen, theodorsen_filter
+
+__all__ = [
+    "FinGeometry",
+    "FlappingKinematics",
+    "FoilPerformance",
+    "FlappingHistory",
+    "foil_matrices",
+    "foil_receptance",
+    "foil_performance",
+    "pure_heave_thrust",
+    "heave_amplitude_for_thrust",
+    "simulate_flapping",
+    "dorsal_stroke",
+    "pair_mean_force",
+    "pair_mean_moment",
+]
+
+
+class FinGeometry(Protocol):
+    """What the foil functions read from a fin: CaudalFinParams and DorsalFinParams both fit."""
+
+    chord: float  # m
+    span: float  # m
+    f_max: float  # Hz
+    mass: float  # kg
+    pivot: float  # a_T, semichords aft of mid-chord
+    static_moment: float  # kg m
+
+    @property
+    def semichord(self) -> float: ...  # m
+
+    @property
+    def inertia(self) -> float: ...  # kg m^2
+
+    @property
+    def planform_area(self) -> float: ...  # m^2
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+def _real(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return value
+
+
+def _positive(value, name: str) -> float:
+    value = _real(value, name)
+    if value <= 0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    return value
+
+
+def _check_params(params) -> None:
+    if not isinstance(params, (CaudalFinParams, DorsalFinParams)):
+        # Any object with the FinGeometry attributes works; check the ones used.
+        missing = [
+            n
+            for n in ("chord", "span", "semichord", "f_max", "mass", "pivot", "static_moment")
+            if not hasattr(params, n)
+        ]
+        if missing:
+            raise TypeError(
+                "params must be CaudalFinParams, DorsalFinParams or have the FinGeometry "
+                f"attributes; {type(params).__name__} lacks {missing}"
+            )
+
+
+# ----------------------------------------------------------------------------- LTI model
+
+
+def _section_matrices(params: FinGeometry, rho: float, u: float):
+    """M_s, D_s, E_f, C_fk, C_fd of MODEL B §1.1 (k_h = k_alpha = 0, no springs)."""
+    b = params.semichord
+    a = params.pivot
+    sp = params.span
+    s_a = params.static_moment
+    pr = math.pi * rho
+    m_s = np.array(
+        [
+            [params.mass + pr * b**2 * sp, s_a - pr * b**3 * a * sp],
+            [s_a - pr * b**3 * a * sp, params.inertia + pr * b**4 * (0.125 + a**2) * sp],
+        ]
+    )
+    d_s = np.array([[0.0, pr * b**2 * u * sp], [0.0, pr * b**3 * u * (0.5 - a) * sp]])
+    e_f = np.array([[2.0 * pr * u * b * sp], [-2.0 * pr * u * b**2 * (a + 0.5) * sp]])
+    c_fk = np.array([[0.0, u]])
+    c_fd = np.array([[1.0, b * (0.5 - a)]])
+    return m_s, d_s, e_f, c_fk, c_fd
+
+
+def foil_matrices(params: FinGeometry, rho: float, inflow_speed: float):
+    """The 7-state LTI heave-pitch foil with a 3rd-order Theodorsen filter (MODEL B §1.1).
+
+    Structure m_f h'' + S_a alpha'' = -s_p L + F_h and S_a h'' + I_a alpha'' = s_p M_p + tau_a
+    (no springs), with Theodorsen's lift and moment and the circulatory part C(s) Q realised by
+    :func:`bauv_env.theodorsen.theodorsen_filter`.
+
+    Parameters
+    ----------
+    params : CaudalFinParams or DorsalFinParams
+        Fin geometry and structure (chord, span, pivot a_T, mass m_f, S_alpha, I_alpha).
+    rho : float
+        Water density, kg/m^3 (> 0).
+    inflow_speed : float
+        U, m/s (> 0); callers clamp it below at ``params.min_inflow``.
+
+    Returns
+    -------
+    A : numpy.ndarray, shape (7, 7)
+        State matrix, 1/s, for x = [h (m), alpha (rad), h' (m/s), alpha' (rad/s), x_f1..3].
+    B : numpy.ndarray, shape (7, 2)
+        Input matrix for u = [F_h (N), tau_alpha (N m)].
+
+    Notes
+    -----
+    At U = 2.57 m/s and rho = 1025 kg/m^3 the caudal fin has eigenvalues
+    {-40.91, -26.00 +- 22.50i, -5.255, -0.524, 0, 0} 1/s (MODEL B §1.1); the double zero is
+    why the fin must be driven by prescribed kinematics, not an open-loop force.
+    """
+    _check_params(params)
+    rho = _positive(rho, "rho")
+    u = _positive(inflow_speed, "inflow_speed")
+    m_s, d_s, e_f, c_fk, c_fd = _section_matrices(params, rho, u)
+    a_f, b_f, c_f, d_f = theodorsen_filter(u, params.semichord)
+    a3 = d_f[0, 0]
+    m_inv = np.linalg.inv(m_s)
+    a = np.zeros((7, 7))
+    a[0:2, 2:4] = np.eye(2)
+    # Stiffness K = 0: only the quasi-steady a3 C_fk (the U alpha part of the downwash) acts.
+    a[2:4, 0:2] = -m_inv @ (a3 * e_f @ c_fk)
+    a[2:4, 2:4] = -m_inv @ (d_s + a3 * e_f @ c_fd)
+    a[2:4, 4:7] = -m_inv @ (e_f @ c_f)
+    a[4:7, 0:2] = b_f @ c_fk
+    a[4:7, 2:4] = b_f @ c_fd
+    a[4:7, 4:7] = a_f
+    b = np.zeros((7, 2))
+    b[2:4, :] = m_inv
+    return a, b
+
+
+def foil_receptance(
+    params: FinGeometry,
+    rho: float,
+    inflow_speed: float,
+    frequency: float,
+    *,
+    theodorsen_function=theodorsen,
+):
+    """Exact frequency response [h_hat, alpha_hat] / [F_hat, tau_hat] with the exact C(k).
+
+    Parameters
+    ----------
+    params : CaudalFinParams or DorsalFinParams
+        Fin geometry and structure.
+    rho : float
+        Water density, kg/m^3.
+    inflow_speed : float
+        U, m/s (> 0).
+    frequency : float
+        f, Hz (> 0; the foil has a double pole at 0).
+    theodorsen_function : callable, optional
+        k -> C(k), exact by default; with :func:`bauv_env.theodorsen.theodorsen_approx` this
+        is the frequency response of :func:`foil_matrices` exactly.
+
+    Returns
+    -------
+    numpy.ndarray, shape (2, 2), complex
+        H(i omega) = [-omega^2 M_s + i omega D_s + E_f C(k) (C_fk + i omega C_fd)]^-1 in
+        m/N, m/(N m), rad/N, rad/(N m).
+    """
+    _check_params(params)
+    rho = _positive(rho, "rho")
+    u = _positive(inflow_speed, "inflow_speed")
+    f = _positive(frequency, "frequency")
+    w = 2.0 * math.pi * f
+    m_s, d_s, e_f, c_fk, c_fd = _section_matrices(params, rho, u)
+    c = complex(theodorsen_function(w * params.semichord / u))
+    z = -(w**2) * m_s + 1j * w * d_s + c * (e_f @ (c_fk + 1j * w * c_fd))
+    return np.linalg.inv(z)
+
+
+# ----------------------------------------------------------------------------- kinematics
+
+
+@dataclass(frozen=True)
+class FlappingKinematics:
+    """Prescribed harmonic flapping: h = h0 sin(omega t), alpha = alpha0 sin(omega t + phi).
+
+    Attributes
+    ----------
+    heave_amplitude : float
+        h0, m (>= 0), heave positive down (Theodorsen). The paper's A0 = 2 h0.
+    pitch_amplitude : float
+        alpha0, rad (>= 0), nose-up positive.
+    pitch_phase : float
+        phi, rad: the phase of the pitch relative to the heave (-pi/2 feathers).
+    frequency : float
+        f, Hz (>= 0; 0 is a steady, non-flapping foil). Functions that take a fin check
+        f <= params.f_max.
+    """
+
+    heave_amplitude: float = 0.0  # m
+    pitch_amplitude: float = 0.0  # rad
+    pitch_phase: float = 0.0  # rad
+    frequency: float = 0.0  # Hz
+
+    def __post_init__(self):
+        for name in ("heave_amplitude", "pitch_amplitude", "pitch_phase", "frequency"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(
+                value, (int, float, np.integer, np.floating)
+            ):
+                raise TypeError(f"FlappingKinematics.{name} must be a real number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"FlappingKinematics.{name} must be finite, got {value!r}")
+        for name in ("heave_amplitude", "pitch_amplitude", "frequency"):
+            if getattr(self, name) < 0:
+                raise ValueError(
+                    f"FlappingKinematics.{name} must be >= 0, got {getattr(self, name)!r}"
+                )
+
+    @property
+    def omega(self) -> float:
+        """Angular frequency 2 pi f, rad/s."""
+        return 2.0 * math.pi * self.frequency
+
+    @property
+    def heave_phasor(self) -> complex:
+        """h_hat, m (real: the heave is the phase reference)."""
+        return complex(self.heave_amplitude)
+
+    @property
+    def pitch_phasor(self) -> complex:
+        """alpha_hat = alpha0 e^(i phi), rad."""
+        return self.pitch_amplitude * complex(
+            math.cos(self.pitch_phase), math.sin(self.pitch_phase)
+        )
+
+    def check_fin(self, params: FinGeometry) -> None:
+        """Raise ValueError if the frequency exceeds the fin's f_max (Hz)."""
+        if self.frequency > params.f_max:
+            raise ValueError(
+                f"FlappingKinematics.frequency = {self.frequency!r} Hz exceeds the fin's "
+                f"f_max = {params.f_max!r} Hz ({type(params).__name__})"
+            )
+
+    def motion(self, t):
+        """h, h', h'', alpha, alpha', alpha'' at times ``t`` (s): m, m/s, m/s^2, rad, rad/s..."""
+        t = np.asarray(t, dtype=float)
+        w = self.omega
+        ph = w * t
+        pa = ph + self.pitch_phase
+        h0, a0 = self.heave_amplitude, self.pitch_amplitude
+        sh, ch = np.sin(ph), np.cos(ph)
+        sa, ca = np.sin(pa), np.cos(pa)
+        return (
+            h0 * sh,
+            h0 * w * ch,
+            -h0 * w * w * sh,
+            a0 * sa,
+            a0 * w * ca,
+            -a0 * w * w * sa,
+        )
+
+
+def dorsal_stroke(
+    params: DorsalFinParams,
+    sway_amplitude: float,
+    yaw_amplitude: float,
+    frequency: float,
+    phase: float | None = None,
+) -> FlappingKinematics:
+    """The paper's dorsal-fin stroke (eqs. 3-4) as foil kinematics.
+
+    s(t) = s0 sin(omega t) is the fin's heave and y(t) = y0 sin(omega t + a) its pitch.
+
+    Parameters
+    ----------
+    params : DorsalFinParams
+        The fin (f_max = 6 Hz; ``params.phase`` = a = pi/2 is the default phase).
+    sway_amplitude : float
+        s0, m (>= 0).
+    yaw_amplitude : float
+        y0, rad (>= 0), the fin's yaw angle amplitude about its pivot.
+    frequency : float
+        f = omega_s / (2 pi), Hz, in [0, f_max].
+    phase : float, optional
+        a, rad; defaults to ``params.phase``.
+
+    Returns
+    -------
+    FlappingKinematics
+        heave = s0, pitch = y0, and pitch_phase = -a.
+
+    Notes
+    -----
+    [A] The paper does not state the sign of y. With Theodorsen's signs (h down, alpha nose-up)
+    the pitch must lag the heave by a quarter cycle to feather and make thrust (see the module
+    docstring), so the paper's y, which leads s by a = pi/2 (eq. 4, y = y0 cos omega t), is
+    read as the feathering pitch measured with the opposite sign: pitch_phase = -a.
+    """
+    if not isinstance(params, DorsalFinParams):
+        raise TypeError(f"params must be DorsalFinParams, got {type(params).__name__}")
+    a = params.phase if phase is None else _real(phase, "phase")
+    kin = FlappingKinematics(
+        heave_amplitude=sway_amplitude,
+        pitch_amplitude=yaw_amplitude,
+        pitch_phase=-a,
+        frequency=frequency,
+    )
+    kin.check_fin(params)
+    return kin
+
+
+# ----------------------------------------------------------------------------- Garrick
+
+
+@dataclass(frozen=True)
+class FoilPerformance:
+    """Cycle-mean performance of a flapping foil (Garrick 1936, strip theory x span).
+
+    Attributes
+    ----------
+    thrust : float
+        T_bar, N (negative = drag).
+    power : float
+        P_bar, W: mean power the drive supplies to flap the foil.
+    efficiency : float
+        eta = T_bar U / P_bar = C_X / C_P (paper eq. 2); nan when P_bar = 0 (no flapping).
+    thrust_coefficient : float
+        C_X = T_bar / (1/2 rho U^2 A), paper eq. 1, with A the *planform* area c s_p
+        (0.0366 m^2 for the caudal fin; Table 1's 0.0757 m^2 is about the wetted area,
+        MODEL B §1.7 #14).
+    power_coefficient : float
+        C_P = P_bar / (1/2 rho U^3 A), same area.
+    strouhal : float
+        St = f A0 / U = 2 h0 f / U (paper §2.2.1, A0 the double amplitude).
+    reduced_frequency : float
+        k = omega b / U.
+    theodorsen : complex
+        C(k), exact.
+    drive_force : complex
+        F_h phasor, N (|drive_force| is the heave-force amplitude).
+    drive_torque : complex
+        tau_alpha phasor, N m.
+    lift : complex
+        Lift phasor of the whole fin (s_p L), N, positive up.
+    effective_aoa : float
+        Quasi-steady angle-of-attack amplitude at the three-quarter chord, |Q_hat| / U, rad.
+    """
+
+    thrust: float
+    power: float
+    efficiency: float
+    thrust_coefficient: float
+    power_coefficient: float
+    strouhal: float
+    reduced_frequency: float
+    theodorsen: complex
+    drive_force: complex
+    drive_torque: complex
+    lift: complex
+    effective_aoa: float
+
+
+def foil_performance(
+    params: FinGeometry,
+    rho: float,
+    inflow_speed: float,
+    kinematics: FlappingKinematics,
+    *,
+    theodorsen_function=theodorsen,
+) -> FoilPerformance:
+    """Garrick's cycle-mean thrust, drive loads, power and efficiency from phasors.
+
+    Per unit span (MODEL B §1.1), with Q = h' + U alpha + b (1/2 - a_T) alpha':
+
+    * L = pi rho b^2 (h'' + U alpha' - b a_T alpha'') + 2 pi rho U b C Q,
+    * sigma = (sqrt 2 / 2) (2 C Q - b alpha'),
+    * T_bar = s_p [pi rho b |sigma_hat|^2 / 2 - Re(alpha_hat conj(L_hat)) / 2].
+
+    The drive loads follow by inverse dynamics of the structure equations, and
+    P_bar = Re(F_hat conj(h'_hat) + tau_hat conj(alpha'_hat)) / 2.
+
+    Parameters
+    ----------
+    params : CaudalFinParams or DorsalFinParams
+        Fin geometry and structure.
+    rho : float
+        Water density, kg/m^3 (> 0).
+    inflow_speed : float
+        U, m/s (> 0).
+    kinematics : FlappingKinematics
+        The prescribed motion (frequency <= params.f_max). Frequency 0 is a steady foil: the
+        signals are then the constants Im(phasor) and the cycle mean is their product.
+    theodorsen_function : callable, optional
+        k -> C(k); the exact :func:`bauv_env.theodorsen.theodorsen` by default. Passing
+        :func:`bauv_env.theodorsen.theodorsen_approx` gives the mean of the time-domain model
+        (:func:`simulate_flapping`) exactly, which is how the two are cross-checked.
+
+    Returns
+    -------
+    FoilPerformance
+        At h0 = 0.05 m pure heave, 5.27 Hz, U = 2.57 m/s, rho = 1025 the caudal fin makes
+        T_bar = 48.21 N (MODEL B §5 item 5).
+    """
+    _check_params(params)
+    rho = _positive(rho, "rho")
+    u = _positive(inflow_speed, "inflow_speed")
+    if not isinstance(kinematics, FlappingKinematics):
+        raise TypeError(f"kinematics must be FlappingKinematics, got {type(kinematics).__name__}")
+    kinematics.check_fin(params)
+    b, a, sp = params.semichord, params.pivot, params.span
+    w = kinematics.omega
+    k = w * b / u
+    c = complex(theodorsen_function(k))
+    pr = math.pi * rho
+    h, al = kinematics.heave_phasor, kinematics.pitch_phasor
+    iw = 1j * w
+    hd, hdd = iw * h, iw * iw * h
+    ad, add = iw * al, iw * iw * al
+    if w == 0.0:
+        # Steady foil: the motion is the constant Im(phasor) (sin convention), and the mean of a
+        # product of constants is the product, not half the real part of phasors.
+        h, al = complex(h.imag), complex(al.imag)
+
+        def mean(x, y):
+            return (x * y).real
+
+    else:
+
+        def mean(x, y):
+            return 0.5 * (x * y.conjugate()).real
+
+    q = hd + u * al + b * (0.5 - a) * ad
+    cq = c * q
+    lift = pr * b**2 * (hdd + u * ad - b * a * add) + 2.0 * pr * u * b * cq
+    moment = (
+        pr * b**2 * (b * a * hdd - u * b * (0.5 - a) * ad - b**2 * (0.125 + a * a) * add)
+        + 2.0 * pr * u * b**2 * (a + 0.5) * cq
+    )
+    sigma = (math.sqrt(2.0) / 2.0) * (2.0 * cq - b * ad)
+    thrust = sp * (pr * b * mean(sigma, sigma) - mean(al, lift))
+    s_a = params.static_moment
+    force = params.mass * hdd + s_a * add + sp * lift
+    torque = s_a * hdd + params.inertia * add - sp * moment
+    power = mean(force, hd) + mean(torque, ad)
+    area = params.planform_area
+    efficiency = thrust * u / power if power != 0.0 else float("nan")
+    return FoilPerformance(
+        thrust=float(thrust),
+        power=float(power),
+        efficiency=float(efficiency),
+        thrust_coefficient=float(thrust / (0.5 * rho * u**2 * area)),
+        power_coefficient=float(power / (0.5 * rho * u**3 * area)),
+        strouhal=2.0 * kinematics.heave_amplitude * kinematics.frequency / u,
+        reduced_frequency=float(k),
+        theodorsen=complex(c),
+        drive_force=complex(force),
+        drive_torque=complex(torque),
+        lift=complex(sp * lift),
+        effective_aoa=float(abs(q) / u),
+    )
+
+
+def _array_nonneg(x, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a real number or array of them, got {x!r}") from exc
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ValueError(f"{name} must be finite and >= 0, got {x!r}")
+    return arr
+
+
+def _heave_gain(params: FinGeometry, rho, inflow_speed, frequency) -> np.ndarray:
+    """pi rho b s_p omega^2 |C(k)|^2, N per m^2 of heave amplitude (vectorised)."""
+    _check_params(params)
+    rho = _positive(rho, "rho")
+    u = _array_nonneg(inflow_speed, "inflow_speed")
+    if np.any(u <= 0):
+        raise ValueError(f"inflow_speed must be > 0, got {inflow_speed!r}")
+    f = _array_nonneg(frequency, "frequency")
+    if np.any(f > params.f_max):
+        raise ValueError(
+            f"frequency must be <= the fin's f_max = {params.f_max!r} Hz, got {frequency!r}"
+        )
+    w = 2.0 * math.pi * f
+    b = params.semichord
+    c = theodorsen(w * b / u)
+    return math.pi * rho * b * params.span * w**2 * np.abs(c) ** 2
+
+
+def pure_heave_thrust(params: FinGeometry, rho, inflow_speed, frequency, heave_amplitude):
+    """Garrick's mean thrust of one fin in pure heave, T = pi rho b s_p omega^2 h0^2 |C(k)|^2.
+
+    Parameters
+    ----------
+    params : CaudalFinParams or DorsalFinParams
+        The fin.
+    rho : float
+        Water density, kg/m^3.
+    inflow_speed, frequency, heave_amplitude : float or array_like
+        U (m/s, > 0), f (Hz, <= f_max) and h0 (m, >= 0); broadcast together.
+
+    Returns
+    -------
+    numpy.ndarray
+        T_bar, N. Thrust depends on the motion through (f h0)^2 and on U only through
+        k = omega b / U; as U -> 0 (k -> inf, C -> 1/2) it stays finite (static thrust).
+    """
+    h0 = _array_nonneg(heave_amplitude, "heave_amplitude")
+    return _heave_gain(params, rho, inflow_speed, frequency) * h0**2
+
+
+def heave_amplitude_for_thrust(params: FinGeometry, rho, inflow_speed, frequency, thrust):
+    """The pure-heave amplitude h0 (m) that makes mean thrust ``thrust`` (N, >= 0).
+
+    The inverse of :func:`pure_heave_thrust`: h0 = sqrt(T / (pi rho b s_p omega^2 |C|^2)).
+    For the caudal fin at 5.27 Hz and U = 2.57 m/s, 100 N needs h0 = 0.0720 m (St = 0.295).
+    """
+    t = _array_nonneg(thrust, "thrust")
+    gain = _heave_gain(params, rho, inflow_speed, frequency)
+    if np.any(gain <= 0):
+        raise ValueError(f"frequency must be > 0 to make thrust, got {frequency!r}")
+    return np.sqrt(t / gain)
+
+
+def pair_mean_force(
+    params: DorsalFinParams, rho: float, inflow_speed: float, stroke: FlappingKinematics
+) -> float:
+    """Side force F_f (N) of the dorsal pair's common-mode stroke: n_fins T_bar ([A], module doc).
+
+    The same function gives the heave pair's tau_Z (a horizontal copy, MODEL B §1.4).
+    """
+    if not isinstance(params, DorsalFinParams):
+        raise TypeError(f"params must be DorsalFinParams, got {type(params).__name__}")
+    return params.n_fins * foil_performance(params, rho, inflow_speed, stroke).thrust
+
+
+def pair_mean_moment(
+    params: DorsalFinParams, rho: float, inflow_speed: float, stroke: FlappingKinematics
+) -> float:
+    """Yaw moment N_f (N m) of the pair's differential stroke ([A], module docstring).
+
+    Each fin's mean force T_bar points opposite to the other's, so the differential force is
+    n_fins T_bar and N_f = yaw_lever_arm n_fins T_bar.
+    """
+    force = pair_mean_force(params, rho, inflow_speed, stroke)  # validates params first
+    return params.yaw_lever_arm * force
+
+
+# ----------------------------------------------------------------------------- time domain
+
+
+@dataclass(frozen=True)
+class FlappingHistory:
+    """Time-resolved loads of a flapping foil (:func:`simulate_flapping`).
+
+    Attributes
+    ----------
+    time : numpy.ndarray, shape (n + 1,)
+        t, s.
+    lift : numpy.ndarray
+        s_p L(t), N, positive up.
+    thrust : numpy.ndarray
+        T(t) = s_p (pi rho b sigma^2 - alpha L), N (Garrick's instantaneous thrust).
+    filter_output : numpy.ndarray
+        y_f(t) = [C Q](t), m/s.
+    filter_state : numpy.ndarray, shape (n + 1, 3)
+        Theodorsen filter states x_f(t).
+    """
+
+    time: np.ndarray
+    lift: np.ndarray
+    thrust: np.ndarray
+    filter_output: np.ndarray
+    filter_state: np.ndarray
+
+
+def _downwash(kin: FlappingKinematics, u: float, b: float, a_t: float, t):
+    h, hd, hdd, al, ad, add = kin.motion(t)
+    return hd + u * al + b * (0.5 - a_t) * ad, (h, hd, hdd, al, ad, add)
+
+
+def simulate_flapping(
+    params: FinGeometry,
+    rho: float,
+    inflow_speed: float,
+    kinematics: FlappingKinematics,
+    duration: float,
+    *,
+    steps_per_cycle: int = 64,
+    initial_state="periodic",
+) -> FlappingHistory:
+    """Integrate the Theodorsen filter under prescribed kinematics and return lift and thrust.
+
+    The filter x_f' = A_f x_f + B_f Q(t) (:func:`bauv_env.theodorsen.theodorsen_filter`) is
+    stepped by classical RK4 with Q(t) evaluated analytically; then
+    y_f = C_f x_f + a3 Q, L = pi rho b^2 (h'' + U alpha' - b a_T alpha'') + 2 pi rho U b y_f,
+    sigma = (sqrt 2 / 2)(2 y_f - b alpha') and T = s_p (pi rho b sigma^2 - alpha L).
+
+    Parameters
+    ----------
+    params : CaudalFinParams or DorsalFinParams
+        The fin.
+    rho : float
+        Water density, kg/m^3.
+    inflow_speed : float
+        U, m/s (> 0).
+    kinematics : FlappingKinematics
+        Prescribed motion, frequency <= params.f_max.
+    duration : float
+        Simulated time, s (> 0).
+    steps_per_cycle : int, optional
+        RK4 steps per flapping period (>= 8; 64 gives < 1e-6 relative error). For a steady
+        foil (frequency 0) the step is b / (U steps_per_cycle) instead.
+    initial_state : {"periodic", "rest"} or array_like, optional
+        "periodic" starts the filter on its periodic steady state (no transient), "rest" at 0,
+        or the three filter states.
+
+    Returns
+    -------
+    FlappingHistory
+        Uniformly sampled loads, including t = 0 and t = duration (rounded to whole steps).
+    """
+    _check_params(params)
+    rho = _positive(rho, "rho")
+    u = _positive(inflow_speed, "inflow_speed")
+    if not isinstance(kinematics, FlappingKinematics):
+        raise TypeError(f"kinematics must be FlappingKinematics, got {type(kinematics).__name__}")
+    kinematics.check_fin(params)
+    duration = _positive(duration, "duration")
+    if isinstance(steps_per_cycle, bool) or not isinstance(steps_per_cycle, (int, np.integer)):
+        raise TypeError(f"steps_per_cycle must be an int, got {steps_per_cycle!r}")
+    if steps_per_cycle < 8:
+        raise ValueError(f"steps_per_cycle must be >= 8, got {steps_per_cycle!r}")
+    b, a_t, sp = params.semichord, params.pivot, params.span
+    a_f, b_f, c_f, d_f = theodorsen_filter(u, b)
+    bv, cv, a3 = b_f[:, 0], c_f[0], d_f[0, 0]
+    w = kinematics.omega
+    step = 1.0 / (kinematics.frequency * steps_per_cycle) if w > 0 else b / (u * steps_per_cycle)
+    n = max(1, round(duration / step))
+    t = np.arange(n + 1) * step
+
+    if isinstance(initial_state, str):
+        if initial_state == "rest":
+            x = np.zeros(3)
+        elif initial_state == "periodic":
+            # Phasor of the forced response, (i w I - A_f)^-1 B_f Q_hat; its Im part at t = 0.
+            q_hat = (
+                1j * w * kinematics.heave_phasor
+                + (u + 1j * w * b * (0.5 - a_t)) * kinematics.pitch_phasor
+            )
+            x_hat = np.linalg.solve(1j * w * np.eye(3) - a_f, bv * q_hat)
+            x = x_hat.imag.copy()
+        else:
+            raise ValueError(
+                f"initial_state must be 'periodic', 'rest' or 3 numbers, got {initial_state!r}"
+            )
+    else:
+        x = np.array(initial_state, dtype=float)
+        if x.shape != (3,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"initial_state must be 3 finite numbers, got {initial_state!r}")
+
+    # Q at every step start, midpoint and end (all analytic), then the RK4 recursion.
+    q_nodes, _ = _downwash(kinematics, u, b, a_t, np.arange(2 * n + 1) * (0.5 * step))
+    states = np.empty((n + 1, 3))
+    states[0] = x
+    for i in range(n):
+        q0, q1, q2 = q_nodes[2 * i], q_nodes[2 * i + 1], q_nodes[2 * i + 2]
+        k1 = a_f @ x + bv * q0
+        k2 = a_f @ (x + 0.5 * step * k1) + bv * q1
+        k3 = a_f @ (x + 0.5 * step * k2) + bv * q1
+        k4 = a_f @ (x + step * k3) + bv * q2
+        x = x + (step / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        states[i + 1] = x
+
+    q, (h, hd, hdd, al, ad, add) = _downwash(kinematics, u, b, a_t, t)
+    y_f = states @ cv + a3 * q
+    pr = math.pi * rho
+    lift = pr * b**2 * (hdd + u * ad - b * a_t * add) + 2.0 * pr * u * b * y_f
+    sigma = (math.sqrt(2.0) / 2.0) * (2.0 * y_f - b * ad)
+    thrust = sp * (pr * b * sigma**2 - al * lift)
+    return FlappingHistory(
+        time=t, lift=sp * lift, thrust=thrust, filter_output=y_f, filter_state=states
+    )

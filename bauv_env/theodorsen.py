@@ -1,0 +1,246 @@
+"""Theodorsen's function, its rational approximations and the dimensional filter.
+
+The circulatory lift of a harmonically oscillating thin foil is the quasi-steady lift times
+Theodorsen's function C(k) (Theodorsen 1935), with k = omega b / U the reduced frequency
+(b the semichord, U the inflow speed; the paper's sigma = omega a / U, eq. 9). In the time
+domain C is a linear filter on the three-quarter-chord downwash Q, realised here by the
+project's constrained third-order fit (MODEL B §2) in companion form, with its poles scaled
+by U/b (MODEL B §1.7 #2, #3).
+
+Public functions:
+
+* :func:`theodorsen` -- the exact C(k) from Hankel functions.
+* :func:`theodorsen_approx` -- the 3rd-order fit, exact at k = 0 (C = 1) and k -> inf (C = 1/2).
+* :func:`jones_approx` -- R. T. Jones's classic two-pole approximation (a weaker reference).
+* :func:`theodorsen_filter` -- (A, B, C, D) of the fit as a dimensional filter Q -> C Q.
+* :func:`wagner_step_response` -- the fit's indicial (Wagner) response in semichords travelled.
+
+Conventions: s_bar = i k is the nondimensional Laplace variable (s_bar = s b / U); all
+polynomial coefficient tuples are ordered from the highest power down (numpy.polyval order).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.special import hankel2
+
+__all__ = [
+    "FIT_NUMERATOR",
+    "FIT_DENOMINATOR",
+    "JONES_NUMERATOR",
+    "JONES_DENOMINATOR",
+    "theodorsen",
+    "theodorsen_approx",
+    "jones_approx",
+    "theodorsen_filter",
+    "wagner_step_response",
+]
+
+# MODEL B §2: constrained complex least-squares + Lawson minimax fit on k in [0.01, 5]
+# with a3 = 1/2 (so C(inf) = 1/2) and a0 = b0 (so C(0) = 1). Highest power first.
+FIT_NUMERATOR = (0.5, 0.41999877, 0.059386579, 0.00085900636)  # a3, a2, a1, a0
+FIT_DENOMINATOR = (1.0, 0.60249728, 0.064440735, 0.00085900636)  # 1, b2, b1, b0
+
+# R. T. Jones (1938/1940), MODEL B §2: C = 1 - 0.165 s/(s + 0.0455) - 0.335 s/(s + 0.3),
+# i.e. (0.5 s^2 + 0.2808 s + 0.01365) / (s^2 + 0.3455 s + 0.01365) with s = s_bar.
+JONES_NUMERATOR = (0.5, 0.2808, 0.01365)
+JONES_DENOMINATOR = (1.0, 0.3455, 0.01365)
+
+# Below this k, |C - 1| < 1e-190 (C - 1 ~ k ln k): return 1 exactly instead of letting the
+# Hankel functions overflow (scipy returns nan below about 1e-308).
+_K_SMALL = 1e-200
+# Above this k the Hankel functions lose accuracy (and return nan above ~1e14); the
+# asymptotic expansion C = 1/2 + 1/(16 k^2) - i/(8 k) + O(k^-3) is then exact to 1e-24.
+_K_LARGE = 1e8
+
+
+def _as_reduced_frequency(k, name: str = "k") -> np.ndarray:
+    """Return ``k`` as a float array after checking it is real, finite and >= 0."""
+    try:
+        arr = np.asarray(k, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a real number or array of them, got {k!r}") from exc
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {k!r}")
+    if np.any(arr < 0):
+        raise ValueError(f"{name} must be >= 0, got {k!r}")
+    return arr
+
+
+def theodorsen(k) -> np.ndarray | complex:
+    """Exact Theodorsen function C(k) = H1(2)(k) / (H1(2)(k) + i H0(2)(k)).
+
+    Parameters
+    ----------
+    k : float or array_like
+        Reduced frequency omega b / U (dimensionless), >= 0 and finite.
+
+    Returns
+    -------
+    complex or numpy.ndarray of complex
+        C(k) (dimensionless), same shape as ``k``; C(0) = 1 exactly, C -> 1/2 as k -> inf.
+
+    Raises
+    ------
+    ValueError
+        If any ``k`` is negative or not finite.
+
+    Notes
+    -----
+    H_n(2) are Hankel functions of the second kind (``scipy.special.hankel2``). The limits are
+    handled analytically where the Hankel functions overflow (k < 1e-200) or lose accuracy
+    (k > 1e8, asymptotic series 1/2 + 1/(16 k^2) - i/(8 k)).
+    """
+    arr = _as_reduced_frequency(k)
+    out = np.ones(arr.shape, dtype=complex)
+    mid = (arr >= _K_SMALL) & (arr <= _K_LARGE)
+    if np.any(mid):
+        km = arr[mid]
+        h1 = hankel2(1, km)
+        h0 = hankel2(0, km)
+        out[mid] = h1 / (h1 + 1j * h0)
+    big = arr > _K_LARGE
+    if np.any(big):
+        kb = arr[big]
+        inv = 1.0 / kb  # (1/k)^2, not 1/k^2: k^2 overflows above 1e154
+        out[big] = 0.5 + inv * inv / 16.0 - 0.125j * inv
+    return complex(out) if out.ndim == 0 else out
+
+
+def _rational(num, den, k):
+    arr = _as_reduced_frequency(k)
+    s = 1j * arr
+    out = np.polyval(num, s) / np.polyval(den, s)
+    return complex(out) if np.ndim(out) == 0 else out
+
+
+def theodorsen_approx(k) -> np.ndarray | complex:
+    """Third-order rational fit of C(k) in s_bar = i k (MODEL B §2).
+
+    C(s_bar) = (0.5 s^3 + 0.41999877 s^2 + 0.059386579 s + 0.00085900636)
+    / (s^3 + 0.60249728 s^2 + 0.064440735 s + 0.00085900636).
+
+    Parameters
+    ----------
+    k : float or array_like
+        Reduced frequency omega b / U (dimensionless), >= 0 and finite.
+
+    Returns
+    -------
+    complex or numpy.ndarray of complex
+        The fit at s_bar = i k. Exact at both ends (C(0) = 1, C(inf) = 1/2); max |error|
+        3.60e-3 on k in [0.01, 5] (at k = 0.01, where C has a k ln k singularity).
+    """
+    return _rational(FIT_NUMERATOR, FIT_DENOMINATOR, k)
+
+
+def jones_approx(k) -> np.ndarray | complex:
+    """R. T. Jones's two-pole approximation of C(k) (MODEL B §2).
+
+    C(s_bar) = 1 - 0.165 s/(s + 0.0455) - 0.335 s/(s + 0.3) with s = s_bar = i k.
+
+    Parameters
+    ----------
+    k : float or array_like
+        Reduced frequency omega b / U (dimensionless), >= 0 and finite.
+
+    Returns
+    -------
+    complex or numpy.ndarray of complex
+        The approximation (max |error| 1.46e-2 on k in [0.01, 5], at k ~ 0.4).
+    """
+    return _rational(JONES_NUMERATOR, JONES_DENOMINATOR, k)
+
+
+def _positive_scalar(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return value
+
+
+def _companion():
+    """Nondimensional companion form (A_c, B_c, C_c, D) of the fit, states low to high."""
+    a3, a2, a1, a0 = FIT_NUMERATOR
+    _, b2, b1, b0 = FIT_DENOMINATOR
+    a_c = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-b0, -b1, -b2]])
+    b_c = np.array([[0.0], [0.0], [1.0]])
+    # MODEL B §1.7 #3: the paper's eq. 19 output row is garbled; the strictly proper part of
+    # C = a3 + (num - a3 den)/den has coefficients a_i - a3 b_i for states ordered low to high.
+    c_c = np.array([[a0 - a3 * b0, a1 - a3 * b1, a2 - a3 * b2]])
+    d_c = np.array([[a3]])
+    return a_c, b_c, c_c, d_c
+
+
+def theodorsen_filter(inflow_speed, semichord):
+    """Dimensional state-space filter y_f = C(s) Q of the 3rd-order fit.
+
+    With s_bar = s b / U (MODEL B §1.7 #2), the filter is
+    x_f' = (U/b) (A_c x_f + B_c Q), y_f = C_c x_f + a3 Q, so its poles are the fit's s_bar
+    poles times U/b.
+
+    Parameters
+    ----------
+    inflow_speed : float
+        U, the inflow speed in m/s (> 0). Callers clamp small speeds (the theory is invalid at
+        very large k, MODEL B §2).
+    semichord : float
+        b, the semichord in m (> 0).
+
+    Returns
+    -------
+    A : numpy.ndarray, shape (3, 3)
+        Companion matrix times U/b, 1/s; states ordered low to high (x1' = (U/b) x2, ...).
+    B : numpy.ndarray, shape (3, 1)
+        [0, 0, U/b]^T, 1/s per (m/s of downwash).
+    C : numpy.ndarray, shape (1, 3)
+        [a0 - a3 b0, a1 - a3 b1, a2 - a3 b2] (dimensionless per state).
+    D : numpy.ndarray, shape (1, 1)
+        [[a3]] = [[0.5]], the high-frequency gain C(inf).
+
+    Examples
+    --------
+    At U = 2.57 m/s, b = 0.08 m the poles are -15.067, -3.790 and -0.4988 1/s (MODEL B §2).
+    """
+    u = _positive_scalar(inflow_speed, "inflow_speed")
+    b = _positive_scalar(semichord, "semichord")
+    a_c, b_c, c_c, d_c = _companion()
+    scale = u / b
+    return scale * a_c, scale * b_c, c_c, d_c
+
+
+def _fit_modes():
+    """Poles p_i and step-response coefficients c_i of the fit: y(tau) = 1 + sum c_i e^(p_i tau).
+
+    C(s)/s has residue C(0) = 1 at s = 0 and N(p_i) / (p_i D'(p_i)) at each (simple, real)
+    pole p_i of the fit, so the inverse Laplace transform of the step response is closed form.
+    """
+    poles = np.roots(FIT_DENOMINATOR)
+    dden = np.polyder(np.asarray(FIT_DENOMINATOR))
+    coef = np.polyval(FIT_NUMERATOR, poles) / (poles * np.polyval(dden, poles))
+    # The fit's poles are real (MODEL B §2: -0.469003, -0.117968, -0.015526).
+    return poles.real, coef.real
+
+
+def wagner_step_response(tau) -> np.ndarray | float:
+    """Indicial response of the 3rd-order fit (its approximation of Wagner's function).
+
+    Parameters
+    ----------
+    tau : float or array_like
+        Nondimensional time tau = U t / b (semichords travelled), >= 0 and finite.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        phi(tau) = 1 + sum_i c_i exp(p_i tau), the response of the fit to a unit step in
+        downwash; phi(0) = a3 = 1/2 and phi(inf) = C(0) = 1 (dimensionless).
+    """
+    arr = _as_reduced_frequency(tau, "tau")
+    poles, coef = _fit_modes()
+    out = 1.0 + np.sum(coef * np.exp(np.multiply.outer(arr, poles)), axis=-1)
+    return float(out) if np.ndim(out) == 0 else out
