@@ -70,38 +70,62 @@ class HullModel:
         Mi = self.M_inv
         # M is block diagonal: surge, heave, and the sway-yaw 2x2 block (MODEL B §1.3).
         return (
-            Mi[0, 0], Mi[1, 1], Mi[1, 3], Mi[3, 1], Mi[3, 3], Mi[2, 2],
-            p.m, p.m * p.x_g,
-            -p.X_u, -p.X_uu if self.surge_quadratic else 0.0, -p.Y_v, -p.Z_w, -p.N_r,
+            Mi[0, 0],
+            Mi[1, 1],
+            Mi[1, 3],
+            Mi[3, 1],
+            Mi[3, 3],
+            Mi[2, 2],
+            p.m,
+            p.m * p.x_g,
+            -p.X_u,
+            -p.X_uu if self.surge_quadratic else 0.0,
+            -p.Y_v,
+            -p.Z_w,
+            -p.N_r,
             p.Y_vdot if self.munk else 0.0,
             -p.X_udot if self.munk else 0.0,
             (p.X_udot - p.Y_vdot) if self.munk else 0.0,
-        )  # fmt: skip
+        )
+
+    @cached_property
+    def rhs(self):
+        """The equations of motion as one function with its constants bound in a closure.
+
+        ``rhs(psi, u, v, w, r, X, Y, Z, N, cx, cy, cz, cos, sin)`` returns
+        (x', y', z', psi', u', v', w', r'); positions do not enter. Arguments may be floats
+        (with ``math.cos``/``math.sin``) or equally shaped arrays (with numpy's).
+        """
+        (mi_u, mi_vv, mi_vr, mi_rv, mi_rr, mi_w, m, mxg, du, duu, dv, dw, dr, ca_x, ca_y, ca_n) = (
+            self._coefficients
+        )
+
+        def rhs(psi, u, v, w, r, X, Y, Z, N, cx, cy, cz, cos, sin):
+            c, sn = cos(psi), sin(psi)
+            # tau - C_RB(nu_r) nu_r - D(nu_r) nu_r [- C_A(nu_r) nu_r], MODEL B §5
+            fx = X + m * r * v + mxg * r * r - (du + duu * abs(u)) * u - ca_x * v * r
+            fy = Y - m * r * u - dv * v - ca_y * u * r
+            fz = Z - dw * w
+            fn = N - mxg * r * u - dr * r - ca_n * u * v
+            return (
+                c * u - sn * v + cx,
+                sn * u + c * v + cy,
+                w + cz,
+                r,
+                mi_u * fx,
+                mi_vv * fy + mi_vr * fn,
+                mi_w * fz,
+                mi_rv * fy + mi_rr * fn,
+            )
+
+        return rhs
 
     def derivative(self, s, tau, current, trig=math):
         """(eta', nu_r') for s = (x, y, z, psi, u, v, w, r), tau = (X, Y, Z, N), current = NED.
 
         Components may be floats or equally shaped arrays; returns an 8-tuple.
         """
-        (mi_u, mi_vv, mi_vr, mi_rv, mi_rr, mi_w, m, mxg, du, duu, dv, dw, dr, ca_x, ca_y,
-         ca_n) = self._coefficients  # fmt: skip
-        _, _, _, psi, u, v, w, r = s
-        c, sn = trig.cos(psi), trig.sin(psi)
-        # tau - C_RB(nu_r) nu_r - D(nu_r) nu_r [- C_A(nu_r) nu_r], MODEL B §5
-        fx = tau[0] + m * r * v + mxg * r * r - (du + duu * abs(u)) * u - ca_x * v * r
-        fy = tau[1] - m * r * u - dv * v - ca_y * u * r
-        fz = tau[2] - dw * w
-        fn = tau[3] - mxg * r * u - dr * r - ca_n * u * v
-        return (
-            c * u - sn * v + current[0],
-            sn * u + c * v + current[1],
-            w + current[2],
-            r,
-            mi_u * fx,
-            mi_vv * fy + mi_vr * fn,
-            mi_w * fz,
-            mi_rv * fy + mi_rr * fn,
-        )
+        return self.rhs(*s[3:8], *tau, *current, trig.cos, trig.sin)
 
     def acceleration(self, nu_r: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """nu_r' = M^-1 (tau - C(nu_r) nu_r - D(nu_r) nu_r), batched over leading axes."""
@@ -113,20 +137,80 @@ class HullModel:
         return np.stack(d[4:], axis=-1)
 
     def step(self, s, tau_sub, current, h, trig=math):
-        """Advance the 8-tuple state s over ``len(tau_sub)`` RK4 sub-steps of length h.
+        """Advance the 8-component state s over ``len(tau_sub)`` RK4 sub-steps of length h.
 
-        ``tau_sub`` is a sequence of 4-tuples: the force held during each sub-step (the
-        actuator's output). The current (3-tuple, NED, m/s) is held for the whole control step.
+        ``tau_sub`` is a sequence of 4-component forces, each held during one sub-step (the
+        actuator's output); the current (3 components, NED, m/s) is held for the whole control
+        step. Classical RK4, written out because this runs at every env step: the positions do
+        not enter the right-hand side, so only their final update is formed. Returns a list.
         """
-        for tau in tau_sub:
-            s = rk4(lambda x, tau=tau: self.derivative(x, tau, current, trig), s, h)
-        return s
+        rhs, cos, sin = self.rhs, trig.cos, trig.sin
+        cx, cy, cz = current
+        x, y, z, psi, u, v, w, r = s
+        hh, h6 = 0.5 * h, h / 6.0
+        for X, Y, Z, N in tau_sub:
+            k1 = rhs(psi, u, v, w, r, X, Y, Z, N, cx, cy, cz, cos, sin)
+            k2 = rhs(
+                psi + hh * k1[3],
+                u + hh * k1[4],
+                v + hh * k1[5],
+                w + hh * k1[6],
+                r + hh * k1[7],
+                X,
+                Y,
+                Z,
+                N,
+                cx,
+                cy,
+                cz,
+                cos,
+                sin,
+            )
+            k3 = rhs(
+                psi + hh * k2[3],
+                u + hh * k2[4],
+                v + hh * k2[5],
+                w + hh * k2[6],
+                r + hh * k2[7],
+                X,
+                Y,
+                Z,
+                N,
+                cx,
+                cy,
+                cz,
+                cos,
+                sin,
+            )
+            k4 = rhs(
+                psi + h * k3[3],
+                u + h * k3[4],
+                v + h * k3[5],
+                w + h * k3[6],
+                r + h * k3[7],
+                X,
+                Y,
+                Z,
+                N,
+                cx,
+                cy,
+                cz,
+                cos,
+                sin,
+            )
+            x, y, z, psi, u, v, w, r = (
+                xi + h6 * (a + 2.0 * b + 2.0 * c + d)
+                for xi, a, b, c, d in zip((x, y, z, psi, u, v, w, r), k1, k2, k3, k4, strict=True)
+            )
+        return [x, y, z, psi, u, v, w, r]
 
     def step_arrays(self, eta, nu_r, tau_sub, current_ned, h):
         """Array form of :meth:`step`: eta, nu_r (..., 4), tau_sub (..., n_sub, 4), current
         (..., 3). Returns new (eta, nu_r)."""
-        s = (*np.moveaxis(np.asarray(eta, float), -1, 0),
-             *np.moveaxis(np.asarray(nu_r, float), -1, 0))  # fmt: skip
+        s = (
+            *np.moveaxis(np.asarray(eta, float), -1, 0),
+            *np.moveaxis(np.asarray(nu_r, float), -1, 0),
+        )
         tau_sub = np.asarray(tau_sub, float)
         taus = [tuple(np.moveaxis(tau_sub[..., k, :], -1, 0)) for k in range(tau_sub.shape[-2])]
         current = tuple(np.moveaxis(np.asarray(current_ned, float), -1, 0))
@@ -142,18 +226,20 @@ def hull_acceleration(hull: HullParams, nu_r, tau, *, munk=False, surge_quadrati
 def rk4(f, x, h: float):
     """One classical fourth-order Runge-Kutta step of x' = f(x).
 
-    ``x`` is a tuple of components (floats or arrays) and ``f`` returns a tuple of the same
-    length; a new tuple is returned, nothing is mutated.
+    ``x`` is a sequence of components (floats or arrays) and ``f`` returns a sequence of the
+    same length; a new list is returned, nothing is mutated. (Lists of components rather than
+    one array: for a single vehicle this is several times cheaper than numpy on 8 numbers.)
     """
     k1 = f(x)
-    k2 = f(tuple(xi + 0.5 * h * ki for xi, ki in zip(x, k1, strict=True)))
-    k3 = f(tuple(xi + 0.5 * h * ki for xi, ki in zip(x, k2, strict=True)))
-    k4 = f(tuple(xi + h * ki for xi, ki in zip(x, k3, strict=True)))
+    hh = 0.5 * h
+    k2 = f([xi + hh * ki for xi, ki in zip(x, k1, strict=True)])
+    k3 = f([xi + hh * ki for xi, ki in zip(x, k2, strict=True)])
+    k4 = f([xi + h * ki for xi, ki in zip(x, k3, strict=True)])
     h6 = h / 6.0
-    return tuple(
+    return [
         xi + h6 * (a + 2.0 * b + 2.0 * c + d)
         for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
-    )
+    ]
 
 
 @dataclass(frozen=True)

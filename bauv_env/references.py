@@ -272,6 +272,10 @@ def make_reference(trajectory="lemniscate", **kwargs) -> Reference:
         return trajectory
     if callable(trajectory):
         return CallableReference(trajectory, **kwargs)
+    if not isinstance(trajectory, str):
+        raise TypeError(
+            f"trajectory must be a reference name or a callable, got {type(trajectory).__name__}"
+        )
     if trajectory not in REFERENCES:
         near = difflib.get_close_matches(str(trajectory), REFERENCES, n=1)
         hint = f"; did you mean {near[0]!r}?" if near else ""
@@ -306,8 +310,9 @@ def force_demand(
 
     model = HullModel(hull or HullParams(), surge_quadratic=surge_quadratic)
     _, vel, acc = reference(t)
-    nu_r = np.concatenate([vel - np.asarray(current_ned, float), np.zeros(vel.shape[:-1] + (1,))],
-                          axis=-1)  # fmt: skip
+    nu_r = np.concatenate(
+        [vel - np.asarray(current_ned, float), np.zeros(vel.shape[:-1] + (1,))], axis=-1
+    )
     nu_dot = np.concatenate([acc, np.zeros(acc.shape[:-1] + (1,))], axis=-1)
     free = model.acceleration(nu_r, np.zeros_like(nu_r))  # = -M^-1 (C + D) nu_r
     return (nu_dot - free) @ mass_matrix(model.params).T

@@ -1,0 +1,309 @@
+"""The task an env runs: validated configuration, exogenous signals and the training reward.
+
+Both envs (:class:`bauv_env.env.BAUVEnv` and :class:`bauv_env.vector_env.BAUVVectorEnv`) are
+built from one :class:`TaskConfig`, so their keyword arguments, validation and defaults cannot
+drift apart. The reference and the current do not depend on the vehicle, so they are tabulated
+on the control grid t_k = k dt when an episode starts (:class:`ReferenceTable`,
+:func:`draw_current`) and looked up at each step.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .actuators import ACTUATOR_MODES
+from .currents import check_current_mode, current_series, to_ned
+from .observation import ObservationLayout, make_layout
+from .params import CaudalFinParams, CurrentParams, DorsalFinParams, HullParams, SimParams
+from .references import Reference, make_reference
+
+__all__ = [
+    "TaskConfig",
+    "RewardWeights",
+    "make_config",
+    "ReferenceTable",
+    "draw_current",
+    "draw_start",
+    "tracking_reward",
+    "check_action",
+    "START_MODES",
+]
+
+START_MODES = ("rest", "on_reference")
+
+
+def _choice(argument: str, value, valid) -> str:
+    if value not in valid:
+        near = difflib.get_close_matches(str(value), valid, n=1)
+        hint = f"; did you mean {near[0]!r}?" if near else ""
+        raise ValueError(f"{argument} must be one of {tuple(valid)}, got {value!r}{hint}")
+    return value
+
+
+def _number(argument: str, value, *, positive=False, nonneg=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"{argument} must be a number, got {type(value).__name__} {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{argument} must be finite, got {value!r}")
+    if positive and value <= 0:
+        raise ValueError(f"{argument} must be > 0, got {value!r}")
+    if nonneg and value < 0:
+        raise ValueError(f"{argument} must be >= 0, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the training reward (see :func:`tracking_reward`)."""
+
+    error_scale: float = 0.5  # m: the tracking term is exp(-(|e| + heading_scale |e_psi|)/scale)
+    heading_scale: float = 0.5  # m/rad: 1 rad of heading error counts as 0.5 m of position error
+    effort: float = 0.05  # weight of mean(a^2), a the normalised action
+    smoothness: float = 0.05  # weight of mean((a - a_prev)^2) / 4
+
+    def __post_init__(self):
+        for name in ("error_scale", "heading_scale", "effort", "smoothness"):
+            _number(f"RewardWeights.{name}", getattr(self, name), nonneg=True)
+        _number("RewardWeights.error_scale", self.error_scale, positive=True)
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Everything that defines a BAUV task; built and validated by :func:`make_config`."""
+
+    reference: Reference
+    actuator: str = "fins"
+    current: str = "none"
+    dt: float = 0.05
+    observe_current: bool = True
+    n_preview: int = 3
+    preview_steps: int = 20  # control steps between preview points (1 s at dt = 0.05)
+    random_offset: float = 0.0
+    start: str = "rest"
+    munk: bool = False
+    linear: bool = False
+    max_error: float = 20.0
+    hull: HullParams = field(default_factory=HullParams)
+    caudal: CaudalFinParams = field(default_factory=CaudalFinParams)
+    dorsal: DorsalFinParams = field(default_factory=DorsalFinParams)
+    current_params: CurrentParams = field(default_factory=CurrentParams)
+    reward: RewardWeights = field(default_factory=RewardWeights)
+
+    @property
+    def layout(self) -> ObservationLayout:
+        return make_layout(self.n_preview, self.observe_current)
+
+    @property
+    def episode_steps(self) -> int:
+        """Control steps in one period of the reference (the registry's max_episode_steps)."""
+        return math.ceil(self.reference.period / self.dt - 1e-9)
+
+    @property
+    def substeps(self) -> int:
+        """Hull RK4 sub-steps per control step: one, except where the fins resolve their cycle.
+
+        The time-resolved fins hand the hull one force per sub-step of about 1/20 of the fastest
+        flapping period, so that the ripple reaches the hull.
+        """
+        if self.actuator != "fins-resolved":
+            return 1
+        f_max = max(self.caudal.f_max, self.dorsal.f_max)
+        return max(1, math.ceil(self.dt * f_max * 20))
+
+
+def make_config(
+    trajectory="lemniscate",
+    *,
+    actuator: str = "fins",
+    current: str = "none",
+    amplitude: float | None = None,
+    omega: float | None = None,
+    dt: float = SimParams.dt,
+    observe_current: bool = True,
+    n_preview: int = 3,
+    preview_horizon: float = 1.0,
+    random_offset: float = 0.0,
+    start: str = "rest",
+    munk: bool = False,
+    linear: bool = False,
+    max_error: float = 20.0,
+    hull: HullParams | None = None,
+    caudal: CaudalFinParams | None = None,
+    dorsal: DorsalFinParams | None = None,
+    current_params: CurrentParams | None = None,
+    reward: RewardWeights | None = None,
+    reference_kwargs: dict | None = None,
+) -> TaskConfig:
+    """Validate the env's keyword arguments and build a :class:`TaskConfig`.
+
+    ``trajectory`` is a reference name (``bauv_env.references.REFERENCES``) or a callable
+    t -> (position, velocity, acceleration); ``amplitude`` and ``omega`` override the
+    reference's defaults; ``preview_horizon`` is the time between preview points, in s.
+    """
+    _choice("actuator", actuator, ACTUATOR_MODES)
+    check_current_mode(current)
+    _choice("start", start, START_MODES)
+    dt = _number("dt", dt, positive=True)
+    if dt > 1.0:
+        raise ValueError(f"dt must be <= 1 s (the fins' dynamics are ~0.2 s), got {dt!r}")
+    for name, value in (("observe_current", observe_current), ("munk", munk), ("linear", linear)):
+        if not isinstance(value, (bool, np.bool_)):
+            raise TypeError(f"{name} must be a bool, got {value!r}")
+    if isinstance(n_preview, bool) or not isinstance(n_preview, (int, np.integer)):
+        raise TypeError(f"n_preview must be an int, got {n_preview!r}")
+    if n_preview < 0:
+        raise ValueError(f"n_preview must be >= 0, got {n_preview!r}")
+    preview_horizon = _number("preview_horizon", preview_horizon, positive=True)
+    preview_steps = max(1, round(preview_horizon / dt))
+    random_offset = _number("random_offset", random_offset, nonneg=True)
+    max_error = _number("max_error", max_error, positive=True)
+    for name, value, cls in (
+        ("hull", hull, HullParams),
+        ("caudal", caudal, CaudalFinParams),
+        ("dorsal", dorsal, DorsalFinParams),
+        ("current_params", current_params, CurrentParams),
+        ("reward", reward, RewardWeights),
+    ):
+        if value is not None and not isinstance(value, cls):
+            raise TypeError(f"{name} must be a {cls.__name__}, got {type(value).__name__}")
+
+    ref_kwargs = dict(reference_kwargs or {})
+    if amplitude is not None:
+        ref_kwargs["amplitude"] = _number("amplitude", amplitude, positive=True)
+    if omega is not None:
+        ref_kwargs["omega"] = _number("omega", omega, positive=True)
+    if callable(trajectory) and not isinstance(trajectory, Reference) and ref_kwargs:
+        raise ValueError(
+            "amplitude and omega apply to named references; a callable trajectory defines its own"
+        )
+    reference = make_reference(trajectory, **ref_kwargs)
+    return TaskConfig(
+        reference=reference,
+        actuator=actuator,
+        current=current,
+        dt=dt,
+        observe_current=bool(observe_current),
+        n_preview=int(n_preview),
+        preview_steps=preview_steps,
+        random_offset=random_offset,
+        start=start,
+        munk=bool(munk),
+        linear=bool(linear),
+        max_error=max_error,
+        hull=hull or HullParams(),
+        caudal=caudal or CaudalFinParams(),
+        dorsal=dorsal or DorsalFinParams(),
+        current_params=current_params or CurrentParams(),
+        reward=reward or RewardWeights(),
+    )
+
+
+class ReferenceTable:
+    """The reference tabulated at t_k = k dt, extended in chunks as an episode runs on.
+
+    ``position[k]``, ``velocity[k]``, ``acceleration[k]`` are (3,) arrays in NED.
+    """
+
+    def __init__(self, reference: Reference, dt: float, n_steps: int):
+        self.reference = reference
+        self.dt = dt
+        self.position = np.zeros((0, 3))
+        self.velocity = np.zeros((0, 3))
+        self.acceleration = np.zeros((0, 3))
+        self.ensure(n_steps)
+
+    def ensure(self, k_max: int) -> None:
+        """Make sure indices 0..k_max are tabulated."""
+        n = len(self.position)
+        if k_max < n:
+            return
+        k = np.arange(n, max(k_max + 1, 2 * n))
+        t = k * self.dt
+        if getattr(self.reference, "fn", None) is not None:  # a user callable: scalar t only
+            rows = [self.reference(float(ti)) for ti in t]
+            pos, vel, acc = (np.array([r[i] for r in rows]) for i in range(3))
+        else:
+            pos, vel, acc = self.reference(t)
+        self.position = np.concatenate([self.position, pos])
+        self.velocity = np.concatenate([self.velocity, vel])
+        self.acceleration = np.concatenate([self.acceleration, acc])
+
+
+def draw_current(config: TaskConfig, rng: np.random.Generator, n_steps: int) -> np.ndarray:
+    """The episode's current, (n_steps + 1, 3) NED m/s, drawn from ``rng`` (first draw)."""
+    speed, direction = current_series(
+        config.current, config.current_params, config.dt, n_steps, rng
+    )
+    return to_ned(speed, direction)
+
+
+def draw_start(
+    config: TaskConfig, rng: np.random.Generator, table: ReferenceTable, offset=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Initial (eta, nu_r) after the current is drawn (second draw, only if random).
+
+    ``rest``: at rest at the origin, as in the paper (at rest relative to the ground, so
+    nu_r = -nu_c at t = 0); ``on_reference``: on the reference point with its velocity.
+    ``offset`` (4,) [x, y, z, psi] is added; else ``config.random_offset`` > 0 draws x, y, z
+    uniformly in [-random_offset, random_offset] m.
+    """
+    eta = np.zeros(4)
+    velocity_ground = np.zeros(3)
+    if config.start == "on_reference":
+        eta[:3] = table.position[0]
+        velocity_ground = table.velocity[0].copy()
+    if offset is not None:
+        offset = np.asarray(offset, dtype=float)
+        if offset.shape != (4,) or not np.all(np.isfinite(offset)):
+            raise ValueError(
+                f"options['initial_offset'] must be 4 finite numbers [x, y, z, psi], got {offset!r}"
+            )
+        eta = eta + offset
+    elif config.random_offset > 0:
+        eta[:3] += rng.uniform(-config.random_offset, config.random_offset, 3)
+    return eta, velocity_ground
+
+
+def tracking_reward(
+    error, heading_error, action, previous_action, weights: RewardWeights, trig=math
+):
+    """The dense training reward, bounded in [-(effort + smoothness), 1].
+
+    r = exp(-(|e| + heading_scale |e_psi|) / error_scale) - effort mean(a^2)
+        - smoothness mean((a - a_prev)^2) / 4
+
+    with e = p_ref - p (m), e_psi the heading error (rad) and a the normalised action. It is for
+    training only: agents are scored by :mod:`bauv_env.metrics`, never by this number.
+    Components (3 for e, 4 for a) may be floats (``trig=math``) or arrays (``trig=numpy``).
+    """
+    ex, ey, ez = error
+    dist = trig.sqrt(ex * ex + ey * ey + ez * ez)
+    track = trig.exp(-(dist + weights.heading_scale * abs(heading_error)) / weights.error_scale)
+    a0, a1, a2, a3 = action
+    d0, d1, d2, d3 = (a - b for a, b in zip(action, previous_action, strict=True))
+    effort = (a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3) / 4.0
+    jerk = (d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) / 16.0
+    return track - weights.effort * effort - weights.smoothness * jerk
+
+
+def check_action(action, batch_shape=()) -> np.ndarray:
+    """The action as float64 of shape ``batch_shape + (4,)``, clipped to [-1, 1].
+
+    A wrong shape, or NaN or inf anywhere, raises ValueError: clipping garbage would hide a bug
+    in the agent.
+    """
+    expected = tuple(batch_shape) + (4,)
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"action must be numeric of shape {expected}, got {action!r}") from err
+    if a.shape != expected:
+        raise ValueError(f"action must have shape {expected}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"action must be finite, got {action!r}")
+    return np.minimum(np.maximum(a, -1.0), 1.0)  # = np.clip, several times cheaper here

@@ -1,0 +1,309 @@
+"""The Gymnasium front door: checkers, determinism, vector/single agreement, errors, layout."""
+
+import math
+import re
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+
+import bauv_env
+from bauv_env.env import BAUVEnv
+from bauv_env.vector_env import BAUVVectorEnv
+
+IDS = list(bauv_env.ENV_IDS)
+MODES = ["fins", "ideal", "fins-resolved"]
+
+# Warnings the checkers are expected to raise, and why they are harmless here.
+ALLOWED_WARNINGS = [
+    # The observation is unbounded by design (errors, velocities in physical units).
+    r".*[Oo]bservation space.*(unbounded|infinite|inf).*",
+    # SB3 suggests normalising observations: its own VecNormalize does that in training.
+    r".*normaliz.*",
+]
+
+
+def _check_warnings(caught):
+    unexpected = [
+        str(w.message)
+        for w in caught
+        if not any(re.match(p, str(w.message), re.S) for p in ALLOWED_WARNINGS)
+    ]
+    assert not unexpected, unexpected
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("actuator", MODES)
+def test_gymnasium_check_env(env_id, actuator):
+    env = gym.make(env_id, actuator=actuator)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        gym_check_env(env.unwrapped, skip_render_check=True)
+    _check_warnings(caught)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sb3_check_env(env_id):
+    from stable_baselines3.common.env_checker import check_env
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(gym.make(env_id).unwrapped, warn=True)
+    _check_warnings(caught)
+
+
+def run_episode(env, seed, steps=None, actions=None):
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng(123)  # the same action sequence for both runs
+    out = [(obs, 0.0, info)]
+    for k in range(steps or 10**9):
+        a = actions[k] if actions is not None else rng.uniform(-1, 1, 4).astype(np.float32)
+        obs, r, term, trunc, info = env.step(a)
+        out.append((obs, r, info))
+        if term or trunc:
+            break
+    return out
+
+
+def assert_same(a, b):
+    assert len(a) == len(b)
+    for (o1, r1, i1), (o2, r2, i2) in zip(a, b, strict=True):
+        np.testing.assert_array_equal(o1, o2)
+        assert r1 == r2
+        assert i1.keys() == i2.keys()
+        for key in i1:
+            np.testing.assert_array_equal(i1[key], i2[key])
+
+
+@pytest.mark.parametrize("env_id", ["BAUV-LemniscateCurrent-v0", "BAUV-HelixCurrent-v0"])
+def test_same_seed_same_episode_bit_for_bit(env_id):
+    a = run_episode(gym.make(env_id), seed=7)
+    b = run_episode(gym.make(env_id), seed=7)
+    assert_same(a, b)
+    assert len(a) == gym.spec(env_id).max_episode_steps + 1  # one whole period
+
+
+def test_different_seeds_differ_under_current():
+    a = run_episode(gym.make("BAUV-LemniscateCurrent-v0"), seed=1, steps=50)
+    b = run_episode(gym.make("BAUV-LemniscateCurrent-v0"), seed=2, steps=50)
+    assert not np.array_equal(a[10][2]["current"], b[10][2]["current"])
+
+
+def test_reset_reuses_env_and_reseeds():
+    env = gym.make("BAUV-LemniscateCurrent-v0")
+    a = run_episode(env, seed=3, steps=30)
+    run_episode(env, seed=4, steps=30)
+    b = run_episode(env, seed=3, steps=30)
+    assert_same(a, b)
+
+
+@pytest.mark.parametrize("actuator", MODES)
+@pytest.mark.parametrize("env_id", ["BAUV-LemniscateCurrent-v0", "BAUV-HelixCurrent-v0"])
+def test_vector_env_agrees_with_single_envs(env_id, actuator):
+    n, steps = 3, 60
+    venv = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", actuator=actuator
+    )
+    assert isinstance(venv.unwrapped, BAUVVectorEnv)
+    rng = np.random.default_rng(5)
+    actions = rng.uniform(-1, 1, (steps, n, 4)).astype(np.float32)
+    obs_v, info_v = venv.reset(seed=10)
+    hist = [(obs_v, None, info_v)]
+    for k in range(steps):
+        obs_v, r_v, term, trunc, info_v = venv.step(actions[k])
+        hist.append((obs_v, r_v, info_v))
+    for i in range(n):
+        single = run_episode(
+            gym.make(env_id, actuator=actuator), seed=10 + i, steps=steps, actions=actions[:, i]
+        )
+        for k, (obs, r, info) in enumerate(single):
+            np.testing.assert_array_equal(hist[k][0][i], obs)
+            if k:
+                assert hist[k][1][i] == r
+            for key in ("position", "velocity", "tau", "current", "error"):
+                np.testing.assert_array_equal(hist[k][2][key][i], info[key])
+
+
+def test_vector_env_truncates_and_autoresets():
+    venv = gym.make_vec(
+        "BAUV-Step-v0", num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=5
+    )
+    venv.reset(seed=0)
+    zeros = np.zeros((2, 4), np.float32)
+    for _ in range(4):
+        _, _, term, trunc, _ = venv.step(zeros)
+        assert not trunc.any()
+    _, _, term, trunc, _ = venv.step(zeros)
+    assert trunc.all() and not term.any()
+    obs, reward, term, trunc, info = venv.step(zeros)  # NEXT_STEP autoreset
+    np.testing.assert_array_equal(info["t"], [0.0, 0.0])
+    np.testing.assert_array_equal(reward, [0.0, 0.0])
+
+
+class TestBadInput:
+    def test_actions(self):
+        env = gym.make("BAUV-Lemniscate-v0")
+        env.reset(seed=0)
+        for bad, match in [
+            (np.array([np.nan, 0, 0, 0]), "finite"),
+            (np.array([np.inf, 0, 0, 0]), "finite"),
+            (np.zeros(3), "shape"),
+            (np.zeros((1, 4)), "shape"),
+            ("fast", "numeric"),
+        ]:
+            with pytest.raises(ValueError, match=match):
+                env.step(bad)
+        # out-of-range actions are clipped, and the clipped command is what info reports
+        _, _, _, _, info = env.step(np.array([5.0, -3.0, 0.5, 1.0]))
+        np.testing.assert_array_equal(info["command"], [1.0, -1.0, 0.5, 1.0])
+
+    @pytest.mark.parametrize(
+        ("kwargs", "error", "match"),
+        [
+            ({"actuator": "fin"}, ValueError, "did you mean 'fins'"),
+            ({"current": "gauss"}, ValueError, "gauss-markov"),
+            ({"trajectory": "helics"}, ValueError, "did you mean 'helix'"),
+            ({"amplitude": -1.0}, ValueError, "amplitude"),
+            ({"omega": 0.0}, ValueError, "omega"),
+            ({"dt": -0.05}, ValueError, "dt"),
+            ({"dt": "0.05"}, TypeError, "dt"),
+            ({"observe_current": "yes"}, TypeError, "observe_current"),
+            ({"render_mode": "video"}, ValueError, "render_mode"),
+            ({"trajectory": 3}, TypeError, "trajectory"),
+            ({"n_preview": -1}, ValueError, "n_preview"),
+        ],
+    )
+    def test_constructor(self, kwargs, error, match):
+        with pytest.raises(error, match=match):
+            gym.make("BAUV-Lemniscate-v0", **kwargs)
+
+    def test_reset_options(self):
+        env = gym.make("BAUV-Lemniscate-v0")
+        with pytest.raises(ValueError, match="initial_offset"):
+            env.reset(options={"offset": [1, 0, 0, 0]})
+        with pytest.raises(ValueError, match="initial_offset"):
+            env.reset(options={"initial_offset": [1, 0]})
+
+    def test_unknown_env_id(self):
+        with pytest.raises(ValueError, match="BAUV-Helix-v0"):
+            bauv_env.make("BAUV-Helx-v0")
+
+    def test_step_before_reset(self):
+        with pytest.raises(RuntimeError, match="reset"):
+            BAUVEnv().step(np.zeros(4))
+
+
+def test_observation_table_matches_layout():
+    """The class docstring's table is the default layout, row for row."""
+    layout = BAUVEnv().layout
+    rows = re.findall(
+        r"^\s*\|\s*(\d+)(?:-(\d+))?\s*\|\s*(\w+)\s*\|\s*([^|]+?)\s*\|", BAUVEnv.__doc__, re.M
+    )
+    assert [r[2] for r in rows] == list(layout.names)
+    for (lo, hi, name, unit), field in zip(rows, layout.fields, strict=True):
+        sl = layout.slices[name]
+        assert (int(lo), int(hi or lo)) == (sl.start, sl.stop - 1), name
+        assert unit == field.unit, name
+    assert BAUVEnv().observation_space.shape == (layout.size,)
+    assert f"({layout.size},)" in BAUVEnv.__doc__
+
+
+def test_observation_decodes_by_name():
+    env = BAUVEnv(trajectory="step", current="constant")
+    obs, info = env.reset(seed=0)
+    get = env.layout.get
+    np.testing.assert_allclose(get(obs, "error_body"), info["error"], atol=1e-6)  # psi = 0
+    np.testing.assert_allclose(get(obs, "current_body"), [0.0, 0.3, 0.0], atol=1e-6)
+    assert "current_body" not in BAUVEnv(observe_current=False).layout.names
+
+
+def test_info_keys_and_shapes():
+    env = gym.make("BAUV-HelixCurrent-v0")
+    _, info = env.reset(seed=0)
+    _, _, _, _, info2 = env.step(env.action_space.sample())
+    shapes = {
+        "position": (3,),
+        "reference": (3,),
+        "error": (3,),
+        "velocity": (4,),
+        "tau": (4,),
+        "current": (3,),
+    }
+    for i in (info, info2):
+        for key, shape in shapes.items():
+            assert np.shape(i[key]) == shape, key
+        assert isinstance(i["t"], float)
+    assert info2["t"] == pytest.approx(0.05)
+
+
+def test_initial_offset_and_random_offset():
+    env = BAUVEnv()
+    _, info = env.reset(seed=0, options={"initial_offset": [1.0, -2.0, 0.5, 0.1]})
+    np.testing.assert_array_equal(info["position"], [1.0, -2.0, 0.5])
+    env = BAUVEnv(random_offset=2.0)
+    _, a = env.reset(seed=0)
+    _, b = env.reset(seed=1)
+    assert np.all(np.abs(a["position"]) <= 2.0) and not np.array_equal(a["position"], b["position"])
+
+
+def test_reward_is_bounded_and_documented():
+    env = gym.make("BAUV-Lemniscate-v0")
+    env.reset(seed=0)
+    rewards = [env.step(env.action_space.sample())[1] for _ in range(200)]
+    assert all(-0.1 - 1e-12 <= r <= 1.0 for r in rewards)
+
+
+class TestPhysicsThroughTheEnv:
+    def test_full_surge_settles_at_the_cruise_speed(self):
+        env = BAUVEnv(trajectory="step", actuator="ideal", max_error=1e6)
+        env.reset(seed=0)
+        for _ in range(round(150 / 0.05)):
+            _, _, _, _, info = env.step(np.array([1.0, 0.0, 0.0, 0.0]))
+        assert info["velocity"][0] == pytest.approx(2.570, abs=1e-3)
+
+    def test_current_carries_a_vehicle_at_rest(self):
+        env = BAUVEnv(trajectory="step", actuator="ideal", current="constant", max_error=1e6)
+        env.reset(seed=0)
+        for _ in range(round(300 / 0.05)):
+            _, _, _, _, info = env.step(np.zeros(4))
+        # the free vehicle yaws (sway-yaw coupling), so check the ground speed and NED drift
+        assert np.hypot(*info["velocity"][:2]) == pytest.approx(0.3, abs=1e-4)
+        p0 = info["position"]
+        for _ in range(20):
+            _, _, _, _, info = env.step(np.zeros(4))
+        np.testing.assert_allclose((info["position"] - p0) / 1.0, [0.0, 0.3, 0.0], atol=1e-4)
+
+    def test_linear_mode_runs(self):
+        env = BAUVEnv(actuator="ideal", linear=True)
+        env.reset(seed=0)
+        _, _, _, _, info = env.step(np.array([1.0, 0, 0, 0]))
+        assert info["velocity"][0] > 0
+
+
+def test_rendering_rgb_array():
+    env = gym.make("BAUV-HelixCurrent-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(20):
+        env.step(env.action_space.sample())
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.std() > 0  # something was drawn
+    env.close()
+
+
+def test_make_keeps_one_period_per_episode():
+    env = bauv_env.make("BAUV-Lemniscate-v0", omega=0.3)
+    assert env.spec.max_episode_steps == bauv_env.episode_steps(omega=0.3)
+    assert env.spec.max_episode_steps == math.ceil(4 * math.pi / 0.3 / 0.05)
+
+
+def test_custom_callable_trajectory():
+    def line(t):
+        return np.array([0.1 * t, 0.0, 0.0]), np.array([0.1, 0.0, 0.0]), np.zeros(3)
+
+    env = BAUVEnv(trajectory=line)
+    obs, info = env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(4))
+    np.testing.assert_allclose(info["reference"], [0.005, 0, 0])
