@@ -278,6 +278,17 @@ class Actuator:
         tau_sub : numpy.ndarray, shape (..., substeps, 4)
             Force (N, N, N, N m) held over each of the ``substeps`` hull sub-steps.
         """
+        return self._advance(*self._inputs(state, command, inflow_speed))
+
+    def step_trusted(self, state, command, inflow_speed):
+        """:meth:`step` without input validation, for the envs, which have already checked
+        and clipped the command (this runs at every training step; the checks cost more than
+        the ideal actuator itself). ``state`` and ``command`` must be float64 arrays of
+        matching batch shape, ``inflow_speed`` a float or an array of that batch shape.
+        """
+        return self._advance(state, command, inflow_speed, state.shape[:-1])
+
+    def _advance(self, s, c, u, batch):
         raise NotImplementedError
 
     def capacity(self, inflow_speed) -> np.ndarray:
@@ -294,8 +305,7 @@ class IdealActuator(Actuator):
     mode = "ideal"
     state_size = 0
 
-    def step(self, state, command, inflow_speed):
-        s, c, _, batch = self._inputs(state, command, inflow_speed)
+    def _advance(self, s, c, u, batch):
         tau = c * self.capacities
         if tau.shape != batch + (4,):
             tau = np.broadcast_to(tau, batch + (4,))
@@ -446,8 +456,7 @@ class FinActuator(Actuator):
         force = force * np.where(amp < 0, self._reverse, 1.0)
         return np.minimum(np.maximum(force, -cap * self._reverse), cap)
 
-    def step(self, state, command, inflow_speed):
-        s, c, u, batch = self._inputs(state, command, inflow_speed)
+    def _advance(self, s, c, u, batch):
         r, limit, a0, target = self._targets(s, c, u, batch)
         gap = (a0 - target)[..., None, :]
         amp_mid = target[..., None, :] + gap * self._decay_mid
@@ -502,8 +511,7 @@ class ResolvedFinActuator(FinActuator):
         w[1:-1:2], w[2:-1:2] = 4.0, 2.0
         self._simpson = w / (3.0 * self.inner_steps)
 
-    def step(self, state, command, inflow_speed):
-        s, c, u, batch = self._inputs(state, command, inflow_speed)
+    def _advance(self, s, c, u, batch):
         r, limit, a0, target = self._targets(s, c, u, batch)
         phase0 = np.broadcast_to(s[..., 4:8], batch + (4,))
         x = np.broadcast_to(s[..., 8:20], batch + (12,)).reshape(batch + (4, 3))

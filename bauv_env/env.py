@@ -8,8 +8,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .actuators import make_actuator
-from .hull import HullModel, LinearHull
 from .observation import observation_components, to_body
 from .params import CAPACITIES
 from .task import (
@@ -125,16 +123,8 @@ class BAUVEnv(gym.Env):
         self.capacities = CAPACITIES.copy()
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float32)
-        self.actuator = make_actuator(
-            cfg.actuator,
-            caudal=cfg.caudal,
-            dorsal=cfg.dorsal,
-            rho=cfg.hull.rho,
-            dt=cfg.dt,
-            substeps=cfg.substeps,
-        )
-        self.hull = HullModel(cfg.hull, munk=cfg.munk)
-        self.linear_hull = LinearHull(cfg.hull, dt=cfg.dt) if cfg.linear else None
+        self.actuator = cfg.make_actuator()
+        self.hull, self.linear_hull = cfg.make_hull()
         self.table = ReferenceTable(cfg.reference, cfg.dt, self._horizon_steps())
         self._renderer = None
         self._state = None
@@ -261,17 +251,20 @@ class BAUVEnv(gym.Env):
     def _info(self) -> dict:
         s, k = self._state, self._k
         psi = s[3]
+        c, sn = math.cos(psi), math.sin(psi)
         cur = self._current[k]
+        cx, cy, cz = cur.tolist()
+        ref = self.table.position[k]
         position = np.array(s[:3])
-        reference = self.table.position[k].copy()
-        velocity = np.array(s[4:8])  # ground velocity nu = nu_r + R^T v_c (yaw rate unchanged)
-        velocity[:3] += to_body(cur, math.cos(psi), math.sin(psi))
         return {
             "t": k * self.config.dt,
             "position": position,
-            "reference": reference,
-            "error": reference - position,
-            "velocity": velocity,
+            "reference": ref.copy(),
+            "error": ref - position,
+            # ground velocity nu = nu_r + R^T v_c (same association as observation.to_body)
+            "velocity": np.array(
+                [s[4] + (c * cx + sn * cy), s[5] + (c * cy - sn * cx), s[6] + cz, s[7]]
+            ),
             "tau": self._tau.copy(),
             "current": cur.copy(),
             "command": self._action.copy(),

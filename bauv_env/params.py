@@ -42,9 +42,7 @@ def _check_finite(obj, names=None):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             continue
         if not math.isfinite(value):
-            raise ValueError(
-                f"{type(obj).__name__}.{f.name} must be finite, got {value!r}"
-            )
+            raise ValueError(f"{type(obj).__name__}.{f.name} must be finite, got {value!r}")
 
 
 def _check_sign(obj, name, *, positive=False, negative=False, nonneg=False, nonpos=False):
@@ -56,9 +54,7 @@ def _check_sign(obj, name, *, positive=False, negative=False, nonneg=False, nonp
         and (not nonpos or value <= 0)
     )
     if not ok:
-        want = (
-            "> 0" if positive else "< 0" if negative else ">= 0" if nonneg else "<= 0"
-        )
+        want = "> 0" if positive else "< 0" if negative else ">= 0" if nonneg else "<= 0"
         raise ValueError(f"{type(obj).__name__}.{name} must be {want}, got {value!r}")
 
 
@@ -315,4 +311,3 @@ def mass_matrix(hull: HullParams) -> np.ndarray:
 def damping_linear(hull: HullParams) -> np.ndarray:
     """Linear damping magnitudes [|X_u|, |Y_v|, |Z_w|, |N_r|] (kg/s, kg m^2/s)."""
     return -np.array([hull.X_u, hull.Y_v, hull.Z_w, hull.N_r])
-

@@ -15,8 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .actuators import ACTUATOR_MODES
+from .actuators import ACTUATOR_MODES, make_actuator
 from .currents import check_current_mode, current_series, to_ned
+from .hull import HullModel, LinearHull
 from .observation import ObservationLayout, make_layout
 from .params import CaudalFinParams, CurrentParams, DorsalFinParams, HullParams, SimParams
 from .references import Reference, make_reference
@@ -102,6 +103,22 @@ class TaskConfig:
     def episode_steps(self) -> int:
         """Control steps in one period of the reference (the registry's max_episode_steps)."""
         return math.ceil(self.reference.period / self.dt - 1e-9)
+
+    def make_actuator(self):
+        """The actuator of this task (:func:`bauv_env.actuators.make_actuator`)."""
+        return make_actuator(
+            self.actuator,
+            caudal=self.caudal,
+            dorsal=self.dorsal,
+            rho=self.hull.rho,
+            dt=self.dt,
+            substeps=self.substeps,
+        )
+
+    def make_hull(self):
+        """(nonlinear HullModel, LinearHull or None) of this task."""
+        linear = LinearHull(self.hull, dt=self.dt) if self.linear else None
+        return HullModel(self.hull, munk=self.munk), linear
 
     @property
     def substeps(self) -> int:

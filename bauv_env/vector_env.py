@@ -16,10 +16,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .actuators import make_actuator
 from .env import BAUVEnv
-from .hull import HullModel, LinearHull
-from .observation import observation_components, to_body
+from .observation import observation_components
 from .params import CAPACITIES
 from .task import (
     ReferenceTable,
@@ -66,24 +64,16 @@ class BAUVVectorEnv(VectorEnv):
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.actuator = make_actuator(
-            cfg.actuator,
-            caudal=cfg.caudal,
-            dorsal=cfg.dorsal,
-            rho=cfg.hull.rho,
-            dt=cfg.dt,
-            substeps=cfg.substeps,
-        )
-        self.hull = HullModel(cfg.hull, munk=cfg.munk)
-        self.linear_hull = LinearHull(cfg.hull, dt=cfg.dt) if cfg.linear else None
+        self.actuator = cfg.make_actuator()
+        self.hull, self.linear_hull = cfg.make_hull()
         horizon = self.max_episode_steps + cfg.n_preview * cfg.preview_steps
         self.table = ReferenceTable(cfg.reference, cfg.dt, horizon)
+        self._table_t = np.ascontiguousarray(self.table.position.T)  # (3, horizon + 1)
         self._horizon = horizon
         n = self.num_envs
         self._rngs = [seeding.np_random()[0] for _ in range(n)]
         self._current = np.zeros((n, horizon + 1, 3))
-        self._eta = np.zeros((n, 4))
-        self._nu = np.zeros((n, 4))
+        self._x = np.zeros((8, n))  # [x, y, z, psi, u_r, v_r, w_r, r] x N, component-major
         self._k = np.zeros(n, dtype=np.int64)
         self._action = np.zeros((n, 4))
         self._tau = np.zeros((n, 4))
@@ -120,8 +110,7 @@ class BAUVVectorEnv(VectorEnv):
         rng = self._rngs[i]
         self._current[i] = draw_current(self.config, rng, self._horizon)
         eta, velocity_ground = draw_start(self.config, rng, self.table, offset)
-        state = BAUVEnv._initial_state(eta, velocity_ground, self._current[i, 0])
-        self._eta[i], self._nu[i] = state[:4], state[4:]
+        self._x[:, i] = BAUVEnv._initial_state(eta, velocity_ground, self._current[i, 0])
         self._k[i] = 0
         self._action[i] = 0.0
         self._tau[i] = 0.0
@@ -135,29 +124,35 @@ class BAUVVectorEnv(VectorEnv):
         previous = self._action.copy()
         resetting = self._needs_reset.copy()
 
-        state, tau_sub = self.actuator.step(self._actuator_state, a, self._nu[:, 0])
-        current = self._current[np.arange(n), self._k]
+        state, tau_sub = self.actuator.step_trusted(self._actuator_state, a, self._x[4])
         n_sub = tau_sub.shape[1]
         tau_mean = tau_sub[:, 0] if n_sub == 1 else tau_sub.sum(axis=1) / n_sub
+        # component-major (contiguous rows) for the component-wise hull equations
+        current = np.ascontiguousarray(self._current[np.arange(n), self._k].T)
         if self.linear_hull is not None:
-            eta, nu = self.linear_hull.step(self._eta, self._nu, tau_mean, current)
+            eta, nu = self.linear_hull.step(self._x[:4].T, self._x[4:].T, tau_mean, current.T)
+            x = np.concatenate([eta, nu], axis=1).T
         else:
-            eta, nu = self.hull.step_arrays(
-                self._eta, self._nu, tau_sub, current, cfg.dt / tau_sub.shape[1]
-            )
-        active = ~resetting
-        self._eta[active], self._nu[active] = eta[active], nu[active]
-        self._actuator_state[active] = state[active]
-        self._tau[active] = tau_mean[active]
-        self._action[active] = a[active]
-        self._k[active] += 1
+            taus = np.ascontiguousarray(tau_sub.transpose(1, 2, 0))  # (n_sub, 4, N)
+            x = np.array(self.hull.step(list(self._x), taus, current, cfg.dt / n_sub, trig=np))
+        if resetting.any():
+            active = ~resetting
+            self._x[:, active] = x[:, active]
+            self._actuator_state[active] = state[active]
+            self._tau[active] = tau_mean[active]
+            self._action[active] = a[active]
+            self._k[active] += 1
+        else:
+            active = np.ones(n, dtype=bool)
+            self._x, self._actuator_state, self._tau, self._action = x, state, tau_mean, a
+            self._k += 1
 
         components = self._observation_components()
         obs = np.stack(components, axis=-1).astype(np.float32)
-        ref = self.table.position[self._k]
-        error = [ref[:, i] - self._eta[:, i] for i in range(3)]
+        ref = self._table_t[:, self._k]
+        error = [ref[i] - self._x[i] for i in range(3)]
         distance = np.sqrt(error[0] * error[0] + error[1] * error[1] + error[2] * error[2])
-        finite = np.all(np.isfinite(self._eta), axis=1) & np.all(np.isfinite(self._nu), axis=1)
+        finite = np.isfinite(self._x).all(axis=0)
         terminated = (~finite | (distance > cfg.max_error)) & active
         truncated = (self._k >= self.max_episode_steps) & active & ~terminated
         reward = tracking_reward(
@@ -169,26 +164,20 @@ class BAUVVectorEnv(VectorEnv):
             for i in np.flatnonzero(resetting):
                 self._reset_one(i, None, None)
             obs = self._observation()
-        reward[resetting] = 0.0
+            reward[resetting] = 0.0
         self._needs_reset = terminated | truncated
-        return (
-            obs,
-            reward.astype(np.float64),
-            terminated,
-            truncated,
-            self._info(),
-        )
+        return obs, reward, terminated, truncated, self._info()
 
     def _observation_components(self) -> list:
-        cfg, k, tab = self.config, self._k, self.table
+        cfg, k = self.config, self._k
         n = self.num_envs
-        preview = [tab.position[k + j * cfg.preview_steps].T for j in range(1, cfg.n_preview + 1)]
+        preview = [self._table_t[:, k + j * cfg.preview_steps] for j in range(1, cfg.n_preview + 1)]
         return observation_components(
             self.layout,
-            [*self._eta.T, *self._nu.T],
-            tab.position[k].T,
-            tab.velocity[k].T,
-            tab.acceleration[k].T,
+            list(self._x),
+            self._table_t[:, k],
+            self.table.velocity[k].T,
+            self.table.acceleration[k].T,
             preview,
             self._current[np.arange(n), k].T,
             list(self._action.T),
@@ -200,13 +189,22 @@ class BAUVVectorEnv(VectorEnv):
 
     def _info(self):
         k, n = self._k, self.num_envs
-        position = self._eta[:, :3].copy()
-        reference = self.table.position[k].copy()
+        position = self._x[:3].T.copy()
+        reference = self.table.position[k]
         current = self._current[np.arange(n), k]
-        psi = self._eta[:, 3]
-        body = to_body(current, np.cos(psi), np.sin(psi))
-        velocity = self._nu.copy()
-        velocity[:, :3] += body
+        psi = self._x[3]
+        c, sn = np.cos(psi), np.sin(psi)
+        cx, cy, cz = current.T
+        # ground velocity nu = nu_r + R^T v_c, as the single env computes it
+        velocity = np.stack(
+            [
+                self._x[4] + (c * cx + sn * cy),
+                self._x[5] + (c * cy - sn * cx),
+                self._x[6] + cz,
+                self._x[7],
+            ],
+            axis=1,
+        )
         return {
             "t": k * self.config.dt,
             "position": position,
@@ -214,7 +212,7 @@ class BAUVVectorEnv(VectorEnv):
             "error": reference - position,
             "velocity": velocity,
             "tau": self._tau.copy(),
-            "current": current.copy(),
+            "current": current,
             "command": self._action.copy(),
             "heading": psi.copy(),
         }

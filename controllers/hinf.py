@@ -58,6 +58,7 @@ from bauv_env.params import CAPACITIES, HullParams
 
 from .models import (
     NOMINAL_HULL,
+    channel_limits,
     channel_models,
     check_hull,
     check_positive,
@@ -200,8 +201,8 @@ class DiscreteLTIController:
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{name} must be finite")
         self.A, self.B, self.C, self.D, self.aw = A, B, C, D, L
-        self.u_min = self._limit("u_min", u_min, n, -np.inf)
-        self.u_max = self._limit("u_max", u_max, n, np.inf)
+        self.u_min = channel_limits("u_min", u_min, n, -np.inf)
+        self.u_max = channel_limits("u_max", u_max, n, np.inf)
         if np.any(self.u_min >= self.u_max):
             raise ValueError(f"u_min must be < u_max, got {self.u_min!r} and {self.u_max!r}")
         self.reset()
@@ -212,17 +213,6 @@ class DiscreteLTIController:
         if arr.size == n * k:
             return arr.reshape(n, k)
         raise ValueError(f"{name} must have {n}x{k} entries, got shape {arr.shape}")
-
-    @staticmethod
-    def _limit(name, value, n, default):
-        if value is None:
-            return np.full(n, default)
-        arr = np.atleast_1d(np.asarray(value, dtype=float))
-        if arr.size == 1:
-            arr = np.full(n, arr[0])
-        if arr.shape != (n,) or np.any(np.isnan(arr)):
-            raise ValueError(f"{name} must be a number or {n} numbers, got {value!r}")
-        return arr
 
     @classmethod
     def stack(cls, systems, *, u_min=None, u_max=None, aw=None):

@@ -76,6 +76,18 @@ _UNITS = {
 }
 
 
+def channel_limits(name: str, value, n: int, default: float) -> np.ndarray:
+    """Output limits as an array of n (one number broadcast; ``None`` -> ``default``)."""
+    if value is None:
+        return np.full(n, default)
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.size == 1:
+        arr = np.full(n, arr[0])
+    if arr.shape != (n,) or np.any(np.isnan(arr)):
+        raise ValueError(f"{name} must be a number or an array of {n} numbers, got {value!r}")
+    return arr
+
+
 def check_positive(name: str, value, *, allow_zero: bool = False, allow_none: bool = False):
     """Return ``float(value)`` or raise naming ``name``, the value and the expectation."""
     if value is None and allow_none:

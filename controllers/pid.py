@@ -41,6 +41,8 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from .models import channel_limits
+
 __all__ = ["PIDGains", "PID", "PAPER_GAINS", "PAPER_DERIVATIVE_FILTER", "ANTI_WINDUP"]
 
 #: Anti-windup schemes accepted by :class:`PID`.
@@ -229,8 +231,8 @@ class PID:
         self.dt = float(dt)
         self.anti_windup = anti_windup
         n = gains.n
-        self.u_min = self._limit("u_min", u_min, n, -np.inf)
-        self.u_max = self._limit("u_max", u_max, n, np.inf)
+        self.u_min = channel_limits("u_min", u_min, n, -np.inf)
+        self.u_max = channel_limits("u_max", u_max, n, np.inf)
         if np.any(self.u_min >= self.u_max):
             raise ValueError(
                 f"u_min must be < u_max in every channel, got {self.u_min!r} and {self.u_max!r}"
@@ -253,17 +255,6 @@ class PID:
         self._a = gains.tf / (gains.tf + self.dt)
         self._b = gains.kd / (gains.tf + self.dt)
         self.reset()
-
-    @staticmethod
-    def _limit(name, value, n, default):
-        if value is None:
-            return np.full(n, default)
-        arr = np.atleast_1d(np.asarray(value, dtype=float))
-        if arr.size == 1:
-            arr = np.full(n, arr[0])
-        if arr.shape != (n,) or np.any(np.isnan(arr)):
-            raise ValueError(f"{name} must be a number or an array of {n} numbers, got {value!r}")
-        return arr
 
     @property
     def n(self) -> int:
