@@ -50,6 +50,24 @@ def test_rk4_is_fourth_order_on_exponential_decay():
     assert all(3.8 < p < 4.2 for p in orders), orders
 
 
+def test_hull_step_is_fourth_order():
+    """The plant's own (written-out) RK4 converges at order 4 on the nonlinear hull."""
+    model = HullModel(munk=True)
+    s0 = [0.0, 0.0, 0.0, 0.3, 1.5, -0.4, 0.2, 0.3]
+    tau, current = [[80.0, -30.0, 10.0, 0.8]], [0.1, 0.2, 0.0]
+
+    def run(n, T=4.0):
+        s = s0
+        for _ in range(n):
+            s = model.step(s, tau, current, T / n)
+        return np.array(s)
+
+    exact = run(4096)
+    errors = [np.max(np.abs(run(n) - exact)) for n in (4, 8, 16)]
+    orders = [math.log2(a / b) for a, b in zip(errors, errors[1:], strict=False)]
+    assert all(3.7 < p < 4.3 for p in orders), orders
+
+
 class TestSurge:
     # MODEL B §5 item 7 (closed form for the linear case, computed values for the quadratic one)
     def test_linear_surge_from_rest_at_100N(self):
@@ -94,7 +112,9 @@ class TestSwayYaw:
     def test_dc_gains(self):
         A, B = self.block(2.57)
         G = -np.linalg.solve(A, B)
-        np.testing.assert_allclose(G, [[0.031201, -0.17707], [0.0, 0.0069008]], rtol=5e-5, atol=1e-12)
+        np.testing.assert_allclose(
+            G, [[0.031201, -0.17707], [0.0, 0.0069008]], rtol=5e-5, atol=1e-12
+        )
 
     def test_zoh_matrices_at_dt_005(self):
         Ad, Bd = LinearHull(u0=2.57, dt=0.05).discrete
