@@ -18,10 +18,8 @@ MODES = ["fins", "ideal", "fins-resolved"]
 
 # Warnings the checkers are expected to raise, and why they are harmless here.
 ALLOWED_WARNINGS = [
-    # The observation is unbounded by design (errors, velocities in physical units).
-    r".*[Oo]bservation space.*(unbounded|infinite|inf).*",
-    # SB3 suggests normalising observations: its own VecNormalize does that in training.
-    r".*normaliz.*",
+    # The observation is unbounded by design: errors and velocities in physical units.
+    r".*A Box observation space (minimum|maximum) value is -?infinity.*",
 ]
 
 

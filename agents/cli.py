@@ -1,0 +1,174 @@
+"""The command line: ``python train.py {evaluate,train,compare,paper,demo} ...``.
+
+``train.py`` at the repository root is a few lines over :func:`main`; each sub-command is a
+tested function of this package.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+__all__ = ["main", "build_parser", "run_evaluate"]
+
+DEFAULT_SEEDS = list(range(10))
+
+
+def _threads():
+    # One BLAS/torch thread: on this shared 2-core machine two threads stall whenever another
+    # process is busy (measured 15x slower batched numpy, 100x slower small torch updates).
+    import os
+
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def run_evaluate(env_ids, agents, seeds, out, *, env_kwargs=None, progress=True, plots=True):
+    """Evaluate ``agents`` on ``env_ids`` over ``seeds`` and write the report to ``out``."""
+    from .evaluation import evaluate
+    from .report import write_evaluation
+
+    records, trajectories = evaluate(
+        agents, env_ids, seeds, env_kwargs=env_kwargs, progress=progress, keep_trajectories=plots
+    )
+    config = {
+        "env_ids": list(env_ids),
+        "agents": list(agents),
+        "seeds": list(seeds),
+        "env_kwargs": env_kwargs or {},
+    }
+    summary, _ = write_evaluation(out, records, trajectories, config, plots=plots)
+    return records, summary
+
+
+def _cmd_evaluate(args) -> int:
+    env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else None
+    _, summary = run_evaluate(
+        args.env,
+        args.agents,
+        args.seeds,
+        args.out,
+        env_kwargs=env_kwargs,
+        progress=not args.quiet,
+        plots=not args.no_plots,
+    )
+    print(summary)
+    print(f"wrote {Path(args.out) / 'summary.md'}")
+    return 0
+
+
+def _cmd_train(args) -> int:
+    from .training import TrainConfig, train
+
+    cfg = TrainConfig(
+        env_id=args.env,
+        total_timesteps=args.total_timesteps,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        out=args.out,
+        hyperparams=args.hyperparams,
+        resume=args.resume,
+        progress=not args.quiet,
+        eval_freq=args.eval_freq,
+    )
+    result = train(cfg)
+    print(json.dumps({k: v for k, v in result.items() if k != "curve"}, indent=1, default=str))
+    return 0
+
+
+def _cmd_compare(args) -> int:
+    from .training import compare
+
+    summary = compare(
+        out=args.out,
+        total_timesteps=args.total_timesteps,
+        seeds=args.seeds,
+        n_envs=args.n_envs,
+        train_seed=args.seed,
+        progress=not args.quiet,
+        resume=args.resume,
+    )
+    print(summary)
+    return 0
+
+
+def _cmd_paper(args) -> int:
+    from .paper import paper_report
+
+    paper_report(args.out)
+    print((Path(args.out) / "report.md").read_text())
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    import bauv_env
+
+    ids = list(bauv_env.ENV_IDS)
+    p = argparse.ArgumentParser(prog="train.py", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    e = sub.add_parser("evaluate", help="score agents on env ids over seeds (ISE/IAE/ITAE, ...)")
+    e.add_argument(
+        "--env",
+        nargs="+",
+        default=ids[:1],
+        choices=ids,
+        metavar="ID",
+        help=f"env ids, any of {ids}",
+    )
+    e.add_argument(
+        "--agents",
+        nargs="+",
+        default=["pid"],
+        help="agent names (pid, hinf, feedforward, zero) or ppo=PATH",
+    )
+    e.add_argument("--seeds", nargs="+", type=int, default=DEFAULT_SEEDS)
+    e.add_argument("--out", default="runs/evaluate")
+    e.add_argument("--env-kwargs", default=None, help='JSON, e.g. \'{"actuator": "ideal"}\'')
+    e.add_argument("--no-plots", action="store_true")
+    e.add_argument("--quiet", action="store_true", help="no progress bar")
+    e.set_defaults(func=_cmd_evaluate)
+
+    t = sub.add_parser("train", help="train a PPO baseline")
+    t.add_argument("--env", default=ids[0], choices=ids, metavar="ID")
+    t.add_argument(
+        "--total-timesteps",
+        type=int,
+        default=None,
+        help="default: the hyperparameter file's value for the env",
+    )
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--n-envs", type=int, default=None)
+    t.add_argument("--out", default="runs/ppo")
+    t.add_argument("--hyperparams", default=None, help="YAML keyed by env id (RL Zoo style)")
+    t.add_argument("--eval-freq", type=int, default=None, help="env steps between evaluations")
+    t.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(func=_cmd_train)
+
+    c = sub.add_parser("compare", help="train PPO, then score pid, hinf, feedforward and ppo")
+    c.add_argument("--out", default="runs/compare")
+    c.add_argument("--total-timesteps", type=int, default=None)
+    c.add_argument("--seeds", nargs="+", type=int, default=DEFAULT_SEEDS)
+    c.add_argument("--n-envs", type=int, default=None)
+    c.add_argument("--seed", type=int, default=0, help="training seed")
+    c.add_argument("--resume", action="store_true")
+    c.add_argument("--quiet", action="store_true")
+    c.set_defaults(func=_cmd_compare)
+
+    r = sub.add_parser("paper", help="the paper-reproduction report (Tables 7 and 8)")
+    r.add_argument("--out", default="runs/paper")
+    r.set_defaults(func=_cmd_paper)
+    return p
+
+
+def main(argv=None) -> int:
+    _threads()
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, FileNotFoundError, TypeError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2

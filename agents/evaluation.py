@@ -1,0 +1,180 @@
+"""One rollout loop and one evaluation for every agent, classical or learned.
+
+Common random numbers: for a given seed every agent meets the same current realisation and the
+same start, because the env draws both from ``reset(seed=seed)`` before the agent acts, and
+agents draw nothing from the env's RNG.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+import bauv_env
+from bauv_env import metrics
+
+from .base import make_agent, unwrap
+
+__all__ = ["Trajectory", "rollout", "score", "evaluate", "parse_agent_spec"]
+
+
+@dataclass
+class Trajectory:
+    """What one episode recorded: N steps, N + 1 samples of the state.
+
+    ``t``, ``reference``, ``position``, ``error``, ``current``, ``heading``: samples at
+    t_0..t_N; ``command`` (normalised, clipped) and ``tau`` (delivered, N and N m) are held over
+    each step, so they have N rows.
+    """
+
+    agent: str
+    env_id: str
+    seed: int
+    t: np.ndarray
+    reference: np.ndarray
+    position: np.ndarray
+    error: np.ndarray
+    current: np.ndarray
+    heading: np.ndarray
+    command: np.ndarray
+    tau: np.ndarray
+    reward: np.ndarray
+    terminated: bool
+    capacities: np.ndarray = field(repr=False)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: v for k, v in asdict(self).items() if isinstance(v, np.ndarray)}
+
+
+def rollout(
+    env,
+    agent,
+    seed: int,
+    *,
+    agent_name: str = "agent",
+    env_id: str | None = None,
+    options: dict | None = None,
+    max_steps: int | None = None,
+) -> Trajectory:
+    """Run one deterministic episode of ``agent`` on ``env`` from ``reset(seed=seed)``."""
+    base = unwrap(env)
+    obs, info = env.reset(seed=int(seed), options=options)
+    agent.reset()
+    rows = {k: [info[k]] for k in ("t", "reference", "position", "error", "current", "heading")}
+    commands, taus, rewards = [], [], []
+    terminated = truncated = False
+    state, episode_start = None, np.ones((1,), dtype=bool)
+    steps = 0
+    while not (terminated or truncated):
+        action, state = agent.predict(
+            obs, state=state, episode_start=episode_start, deterministic=True
+        )
+        episode_start = np.zeros((1,), dtype=bool)
+        obs, reward, terminated, truncated, info = env.step(action)
+        for k in rows:
+            rows[k].append(info[k])
+        commands.append(info["command"])
+        taus.append(info["tau"])
+        rewards.append(reward)
+        steps += 1
+        if max_steps is not None and steps >= max_steps:
+            break
+    return Trajectory(
+        agent=agent_name,
+        env_id=env_id or (env.spec.id if env.spec else "BAUV"),
+        seed=int(seed),
+        **{k: np.asarray(v, dtype=float) for k, v in rows.items()},
+        command=np.asarray(commands, dtype=float),
+        tau=np.asarray(taus, dtype=float),
+        reward=np.asarray(rewards, dtype=float),
+        terminated=bool(terminated),
+        capacities=np.asarray(base.capacities, dtype=float),
+    )
+
+
+def score(traj: Trajectory, *, window: float = 10.0) -> dict:
+    """The evaluation record of one episode (see :mod:`bauv_env.metrics` for definitions).
+
+    ``saturation`` is the fraction of steps in which the agent commanded some channel at its
+    limit (|a_i| = 1): with the fins the delivered force saturates below the nominal capacity
+    at low inflow speed, so the command is the quantity an agent controls.
+    """
+    record = {"agent": traj.agent, "env_id": traj.env_id, "seed": traj.seed}
+    window = window if traj.t[-1] >= window else None
+    m = metrics.tracking_metrics(
+        traj.t, traj.reference, traj.position, traj.tau, traj.capacities, window=window
+    )
+    m["saturation"] = float(np.mean(np.any(np.abs(traj.command) >= 1.0 - 1e-6, axis=1)))
+    record.update(m)
+    record["terminated"] = traj.terminated
+    if is_step(traj):
+        # the response of the stepped axis from the origin (the vehicle starts there at rest)
+        axis = int(np.argmax(np.abs(traj.reference[-1])))
+        target = float(traj.reference[-1, axis])
+        y = traj.position[:, axis]
+        if np.ptp(y) > 0:
+            s = metrics.step_metrics(traj.t, y, y0=0.0, reference=target)
+        else:  # the agent never moved: a step response has no final value to measure against
+            s = dict.fromkeys(STEP_KEYS, float("nan"))
+            s["steady_state_error"] = target - float(y[-1])
+        record.update({f"step_{k}": v for k, v in s.items()})
+    return record
+
+
+STEP_KEYS = ("rise_time", "settling_time", "overshoot", "peak", "peak_time", "steady_state_error")
+
+
+def is_step(traj: Trajectory) -> bool:
+    """A set-point task: the reference never moves and is away from the start."""
+    return bool(np.allclose(traj.reference, traj.reference[0]) and np.any(traj.reference[0]))
+
+
+def parse_agent_spec(spec: str) -> tuple[str, dict]:
+    """``"pid"`` -> ("pid", {}); ``"ppo=runs/ppo"`` -> ("ppo", {"path": "runs/ppo"})."""
+    name, _, path = spec.partition("=")
+    return name, ({"path": path} if path else {})
+
+
+def evaluate(
+    agents,
+    env_ids,
+    seeds,
+    *,
+    env_kwargs: dict | None = None,
+    progress: bool = True,
+    keep_trajectories: bool = False,
+):
+    """Score every agent on every env id and seed; returns (records, trajectories).
+
+    ``agents`` is a list of specs (``"pid"``, ``"ppo=PATH"``) or (name, options) pairs. Each
+    agent is built once per env id and reset before each episode.
+    """
+    from tqdm.auto import tqdm
+
+    specs = [parse_agent_spec(a) if isinstance(a, str) else tuple(a) for a in agents]
+    seeds = [int(s) for s in seeds]
+    records, trajectories = [], []
+    bar = tqdm(
+        total=len(specs) * len(env_ids) * len(seeds),
+        disable=not progress,
+        desc="evaluate",
+        unit="episode",
+    )
+    for env_id in env_ids:
+        env = bauv_env.make(env_id, **(env_kwargs or {}))
+        try:
+            for name, options in specs:
+                label = name
+                agent = make_agent(name, env, **options)
+                for seed in seeds:
+                    bar.set_postfix_str(f"{env_id} {label} seed {seed}")
+                    traj = rollout(env, agent, seed, agent_name=label, env_id=env_id)
+                    records.append(score(traj))
+                    if keep_trajectories:
+                        trajectories.append(traj)
+                    bar.update()
+        finally:
+            env.close()
+    bar.close()
+    return records, trajectories

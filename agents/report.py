@@ -1,0 +1,298 @@
+"""Writing an evaluation to disk: records, summary tables, plots and the manifest.
+
+Every file is written atomically (to a temporary file in the same folder, then renamed), so an
+interrupted run never leaves a half-written result where a complete one was.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "atomic_write_text",
+    "atomic_write_bytes",
+    "summary_markdown",
+    "write_evaluation",
+    "manifest",
+    "SUMMARY_COLUMNS",
+]
+
+# (record key, column title, format)
+SUMMARY_COLUMNS = [
+    ("ise", "ISE (m²s)", ".3g"),
+    ("iae", "IAE (m s)", ".3g"),
+    ("itae", "ITAE (m s²)", ".4g"),
+    ("ise_10s", "ISE 10 s", ".3g"),
+    ("iae_10s", "IAE 10 s", ".3g"),
+    ("itae_10s", "ITAE 10 s", ".3g"),
+    ("rmse", "RMSE (m)", ".3g"),
+    ("max_error", "max err (m)", ".3g"),
+    ("effort", "effort (s)", ".3g"),
+    ("saturation", "sat.", ".2f"),
+]
+STEP_COLUMNS = [
+    ("step_rise_time", "rise (s)", ".3g"),
+    ("step_settling_time", "settle (s)", ".3g"),
+    ("step_overshoot", "overshoot (%)", ".3g"),
+    ("step_steady_state_error", "ss error (m)", ".2g"),
+]
+
+
+def atomic_write_bytes(path, data: bytes) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def atomic_write_text(path, text: str) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return str(x)
+
+
+def _finite_or_none(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def summary_markdown(records: list[dict], *, agents_order=None) -> str:
+    """One Markdown table per env id: mean ± std over seeds for each agent."""
+    by_env: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for r in records:
+        by_env[r["env_id"]][r["agent"]].append(r)
+    out = []
+    for env_id, by_agent in by_env.items():
+        n_seeds = max(len(v) for v in by_agent.values())
+        is_step = any("step_rise_time" in r for v in by_agent.values() for r in v)
+        columns = SUMMARY_COLUMNS + (STEP_COLUMNS if is_step else [])
+        out.append(f"### {env_id} (mean ± std over {n_seeds} seeds)\n")
+        out.append("| agent | " + " | ".join(title for _, title, _ in columns) + " |")
+        out.append("|---" * (len(columns) + 1) + "|")
+        names = agents_order or list(by_agent)
+        for agent in [a for a in names if a in by_agent]:
+            cells = []
+            for key, _, fmt in columns:
+                vals = np.array([r.get(key, np.nan) for r in by_agent[agent]], dtype=float)
+                vals = vals[np.isfinite(vals)]
+                if len(vals) == 0:
+                    cells.append("—")
+                elif len(vals) == 1 or np.ptp(vals) == 0:
+                    cells.append(format(vals.mean(), fmt))
+                else:
+                    cells.append(f"{format(vals.mean(), fmt)} ± {format(vals.std(ddof=1), fmt)}")
+            terminated = sum(bool(r.get("terminated")) for r in by_agent[agent])
+            label = agent + (f" ({terminated} failed)" if terminated else "")
+            out.append(f"| {label} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+def _git_commit() -> str | None:
+    try:
+        root = Path(__file__).resolve().parents[1]
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+        commit = out.stdout.strip() or None
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        ).stdout.strip()
+        return f"{commit}{'-dirty' if dirty and commit else ''}" if commit else None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def manifest(config: dict) -> dict:
+    """Config, seeds, package versions, git commit and time of a run."""
+    from importlib import metadata
+
+    versions = {}
+    for pkg in (
+        "bauv",
+        "numpy",
+        "scipy",
+        "gymnasium",
+        "control",
+        "slycot",
+        "stable-baselines3",
+        "torch",
+        "matplotlib",
+    ):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    return {
+        "config": config,
+        "versions": versions,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "git_commit": _git_commit(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "command": sys.argv,
+    }
+
+
+def _plot_env(out_dir: Path, env_id: str, trajs) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    paths = []
+    first = {}
+    for tr in trajs:  # the first seed of each agent
+        first.setdefault(tr.agent, tr)
+    if not first:
+        return paths
+    agents = list(first)
+    three_d = np.ptp(next(iter(first.values())).reference[:, 2]) > 1e-9
+    # paths against the reference (the paper's Figs. 11-15)
+    fig = plt.figure(figsize=(4 * len(agents), 4))
+    for i, name in enumerate(agents, 1):
+        tr = first[name]
+        if three_d:
+            ax = fig.add_subplot(1, len(agents), i, projection="3d")
+            ax.plot(
+                tr.reference[:, 1],
+                tr.reference[:, 0],
+                -tr.reference[:, 2],
+                "b-",
+                lw=1,
+                label="reference",
+            )
+            ax.plot(
+                tr.position[:, 1], tr.position[:, 0], -tr.position[:, 2], "r-", lw=1, label=name
+            )
+            ax.set_zlabel("-z up (m)")
+        else:
+            ax = fig.add_subplot(1, len(agents), i)
+            ax.plot(tr.reference[:, 1], tr.reference[:, 0], "b-", lw=1, label="reference")
+            ax.plot(tr.position[:, 1], tr.position[:, 0], "r-", lw=1, label=name)
+            ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("y east (m)")
+        ax.set_ylabel("x north (m)")
+        ax.set_title(f"{name}, seed {tr.seed}")
+        ax.legend(fontsize=7)
+    fig.suptitle(env_id)
+    fig.tight_layout()
+    paths.append(_save(fig, out_dir / f"path_{env_id}.png"))
+    plt.close(fig)
+    # error against time (Figs. 19-21)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for name, tr in first.items():
+        e = np.linalg.norm(tr.error, axis=1)
+        axes[0].plot(tr.t, e, lw=1, label=name)
+        axes[1].plot(tr.t, np.degrees(-tr.heading), lw=1, label=name)
+    axes[0].set_ylabel("|p_ref - p| (m)")
+    axes[1].set_ylabel("heading error (deg)")
+    axes[1].set_xlabel("t (s)")
+    axes[0].legend(fontsize=7)
+    axes[0].set_title(env_id)
+    fig.tight_layout()
+    paths.append(_save(fig, out_dir / f"error_{env_id}.png"))
+    plt.close(fig)
+    return paths
+
+
+def _plot_metrics(out_dir: Path, env_id: str, records) -> Path | None:
+    import matplotlib.pyplot as plt
+
+    agents = list(dict.fromkeys(r["agent"] for r in records))
+    keys = ["ise", "iae", "itae", "rmse"]
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3))
+    for ax, key in zip(axes, keys, strict=True):
+        vals = [[r[key] for r in records if r["agent"] == a] for a in agents]
+        ax.bar(
+            agents,
+            [np.mean(v) for v in vals],
+            yerr=[np.std(v, ddof=1) if len(v) > 1 else 0 for v in vals],
+            capsize=3,
+        )
+        ax.set_title(key.upper())
+        ax.tick_params(axis="x", rotation=30)
+    fig.suptitle(f"{env_id}: mean ± std over seeds")
+    fig.tight_layout()
+    path = _save(fig, out_dir / f"metrics_{env_id}.png")
+    plt.close(fig)
+    return path
+
+
+def _save(fig, path: Path) -> Path:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def write_evaluation(out_dir, records, trajectories, config: dict, *, plots: bool = True):
+    """Write metrics.json, metrics.csv, summary.md, PNG plots and manifest.json to ``out_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    clean = [{k: _finite_or_none(v) for k, v in r.items()} for r in records]
+    atomic_write_text(out_dir / "metrics.json", json.dumps(clean, indent=1, default=_json_default))
+    keys = list(dict.fromkeys(k for r in records for k in r))
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=keys)
+    writer.writeheader()
+    for r in records:
+        writer.writerow(r)
+    atomic_write_text(out_dir / "metrics.csv", buf.getvalue())
+    summary = summary_markdown(records)
+    atomic_write_text(out_dir / "summary.md", "# Evaluation summary\n\n" + summary)
+    written = [out_dir / n for n in ("metrics.json", "metrics.csv", "summary.md")]
+    if plots:
+        env_ids = list(dict.fromkeys(r["env_id"] for r in records))
+        for env_id in env_ids:
+            trs = [t for t in trajectories if t.env_id == env_id]
+            written += _plot_env(out_dir, env_id, trs)
+            written.append(
+                _plot_metrics(out_dir, env_id, [r for r in records if r["env_id"] == env_id])
+            )
+    atomic_write_text(
+        out_dir / "manifest.json", json.dumps(manifest(config), indent=1, default=_json_default)
+    )
+    written.append(out_dir / "manifest.json")
+    return summary, written

@@ -1,0 +1,227 @@
+"""The agent protocol, the classical agents on every env, and the one evaluation."""
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import bauv_env
+from agents import agent_names, make_agent
+from agents.evaluation import evaluate, rollout, score
+
+IDS = list(bauv_env.ENV_IDS)
+CLASSICAL = ["pid", "hinf", "feedforward", "zero"]
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_unknown_agent_lists_the_valid_ones():
+    with pytest.raises(ValueError, match=r"did you mean 'pid'") as err:
+        make_agent("pdi", gym.make("BAUV-Lemniscate-v0"))
+    for name in ("pid", "hinf", "feedforward", "ppo"):
+        assert name in str(err.value)
+    assert set(CLASSICAL) <= set(agent_names())
+
+
+@pytest.mark.parametrize("name", CLASSICAL)
+def test_protocol_and_actions_in_the_action_space(name):
+    env = gym.make("BAUV-LemniscateCurrent-v0")
+    agent = make_agent(name, env)
+    obs, _ = env.reset(seed=0)
+    agent.reset()
+    for _ in range(300):
+        action, state = agent.predict(obs, state=None, episode_start=None, deterministic=True)
+        assert state is None
+        assert env.action_space.contains(action), action
+        obs, _, term, trunc, _ = env.step(action)
+        assert not term
+    # a batch of one, as a VecEnv hands it
+    action, _ = agent.predict(obs[None], episode_start=np.array([True]))
+    assert action.shape == (1, 4)
+
+
+def test_agent_rejects_a_foreign_observation():
+    agent = make_agent("pid", gym.make("BAUV-Lemniscate-v0"))
+    with pytest.raises(ValueError, match="layout"):
+        agent.predict(np.zeros(7))
+
+
+def test_feedforward_needs_the_measured_current():
+    with pytest.raises(ValueError, match="observe_current"):
+        make_agent("feedforward", gym.make("BAUV-Lemniscate-v0", observe_current=False))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("name", ["pid", "hinf", "feedforward"])
+def test_classical_agents_are_stable_on_every_env(env_id, name):
+    env = bauv_env.make(env_id)
+    traj = rollout(env, make_agent(name, env), seed=0, env_id=env_id)
+    assert not traj.terminated
+    assert len(traj.t) == env.spec.max_episode_steps + 1
+    error = np.linalg.norm(traj.error, axis=1)
+    n = len(error)
+    # bounded, and converged: the second half tracks to well under the start-up lag
+    assert error.max() < 2.5
+    assert np.sqrt(np.mean(error[n // 2 :] ** 2)) < 0.4
+
+
+@pytest.mark.slow
+def test_pid_tracks_the_lemniscate():
+    env = bauv_env.make("BAUV-Lemniscate-v0")
+    record = score(rollout(env, make_agent("pid", env), seed=0, env_id="BAUV-Lemniscate-v0"))
+    assert record["rmse"] < 0.5
+
+
+@pytest.mark.slow
+def test_feedforward_beats_pid_in_a_current():
+    """The paper's claim that survives (MODEL B §4): with the current measured, feedforward plus
+    PID has a lower ISE than PID alone on every one of 5 seeds."""
+    records, _ = evaluate(
+        ["pid", "feedforward"], ["BAUV-LemniscateCurrent-v0"], range(5), progress=False
+    )
+    ise = {(r["agent"], r["seed"]): r["ise"] for r in records}
+    for seed in range(5):
+        assert ise["feedforward", seed] < ise["pid", seed]
+
+
+def test_same_seeds_same_metrics():
+    kwargs = {"env_kwargs": None, "progress": False}
+    a, _ = evaluate(["pid", "zero"], ["BAUV-HelixCurrent-v0"], [3, 4], **kwargs)
+    b, _ = evaluate(["pid", "zero"], ["BAUV-HelixCurrent-v0"], [3, 4], **kwargs)
+    assert a == b
+    assert a[0]["ise"] != a[1]["ise"]  # the seeds draw different currents
+
+
+def test_common_random_numbers_across_agents():
+    """For a seed, every agent meets the same current and start."""
+    env = bauv_env.make("BAUV-LemniscateCurrent-v0")
+    t1 = rollout(env, make_agent("pid", env), seed=5, max_steps=200)
+    t2 = rollout(env, make_agent("zero", env), seed=5, max_steps=200)
+    np.testing.assert_array_equal(t1.current, t2.current)
+    np.testing.assert_array_equal(t1.position[0], t2.position[0])
+
+
+def test_record_has_the_documented_keys():
+    env = bauv_env.make("BAUV-Step-v0")
+    record = score(rollout(env, make_agent("pid", env), seed=0, env_id="BAUV-Step-v0"))
+    keys = {
+        "agent",
+        "env_id",
+        "seed",
+        "ise",
+        "iae",
+        "itae",
+        "ise_10s",
+        "iae_10s",
+        "itae_10s",
+        "rmse",
+        "max_error",
+        "effort",
+        "saturation",
+    }
+    assert keys <= set(record)
+    for k in ("rise_time", "settling_time", "overshoot", "steady_state_error"):
+        assert f"step_{k}" in record
+    # a 1 m sway step from rest cannot rise faster than the minimum-time move (MODEL B §3)
+    assert record["step_rise_time"] > 2.0
+    assert record["step_settling_time"] >= record["step_rise_time"]
+
+
+def test_sb3_evaluate_policy_scores_a_classical_agent():
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    env = Monitor(bauv_env.make("BAUV-Step-v0"))
+    agent = make_agent("pid", env)
+    mean, std = evaluate_policy(agent, env, n_eval_episodes=1, deterministic=True)
+    assert np.isfinite(mean) and mean > 0
+
+
+def test_cli_evaluate_writes_the_report(tmp_path):
+    out = tmp_path / "eval"
+    cmd = [
+        sys.executable,
+        "train.py",
+        "evaluate",
+        "--env",
+        "BAUV-Step-v0",
+        "--agents",
+        "pid",
+        "zero",
+        "--seeds",
+        "0",
+        "1",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    records = json.loads((out / "metrics.json").read_text())
+    assert len(records) == 4 and {r["agent"] for r in records} == {"pid", "zero"}
+    assert "step_rise_time" in records[0]
+    assert (out / "metrics.csv").read_text().startswith("agent,env_id,seed")
+    summary = (out / "summary.md").read_text()
+    assert "BAUV-Step-v0" in summary and "| pid |" in summary
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["seeds"] == [0, 1] and "numpy" in manifest["versions"]
+    for png in ("path_BAUV-Step-v0.png", "error_BAUV-Step-v0.png", "metrics_BAUV-Step-v0.png"):
+        assert (out / png).stat().st_size > 1000
+
+
+def test_cli_rejects_an_unknown_agent(tmp_path):
+    cmd = [
+        sys.executable,
+        "train.py",
+        "evaluate",
+        "--agents",
+        "lqr",
+        "--seeds",
+        "0",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+    ]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "agent must be one of" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def _imports(package):
+    """Top-level module names that the files of ``package`` import."""
+    names = set()
+    for path in (ROOT / package).glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.split(".")[0])
+    return names
+
+
+def test_dependency_direction():
+    """bauv_env imports neither controllers nor agents; controllers imports no gymnasium and
+    no agents; torch and stable-baselines3 only inside the PPO agent and its trainer."""
+    assert not _imports("bauv_env") & {"controllers", "agents", "torch", "stable_baselines3"}
+    assert not _imports("controllers") & {"gymnasium", "agents", "torch", "stable_baselines3"}
+    heavy = {"torch", "stable_baselines3"}
+    for path in (ROOT / "agents").glob("*.py"):
+        if path.stem not in ("ppo", "training"):
+            tree = ast.parse(path.read_text())
+            top = {
+                a.name.split(".")[0]
+                for n in tree.body
+                if isinstance(n, ast.Import)
+                for a in n.names
+            }
+            top |= {
+                n.module.split(".")[0]
+                for n in tree.body
+                if isinstance(n, ast.ImportFrom) and n.module and n.level == 0
+            }
+            assert not top & heavy, path.name
