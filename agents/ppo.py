@@ -1,0 +1,312 @@
+"""The PPO agent: a trained stable-baselines3 model behind the agent protocol.
+
+A training run (:func:`agents.training.train`) writes a folder::
+
+    OUT/model.zip          the SB3 PPO model (policy weights, spaces, hyperparameters)
+    OUT/vecnormalize.pkl   the VecNormalize observation statistics it was trained with
+    OUT/config.json        the training configuration and manifest
+
+``make_agent("ppo", env, path=OUT)`` loads the model and the statistics together and freezes
+the statistics: the policy only ever sees observations normalised the way it was trained
+(CleanRL's issues #425 and #532 are what happens when an evaluation uses fresh statistics).
+``path`` may also be the model ``.zip`` itself (the statistics are then looked for beside it),
+``OUT/best`` (the best model on the held-out evaluation seeds) or ``OUT/checkpoint``.
+
+torch and stable-baselines3 are imported only inside the functions that need them, so that
+``import agents`` stays light.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .base import register_agent
+
+__all__ = [
+    "PPOAgent",
+    "MODEL_FILE",
+    "STATS_FILE",
+    "resolve_paths",
+    "load_model",
+    "load_stats",
+    "build_ppo",
+]
+
+MODEL_FILE = "model.zip"
+STATS_FILE = "vecnormalize.pkl"
+CHECKPOINT_STATE = "state.json"  # a checkpoint folder names its (step-tagged) files here
+
+
+class PPOAgent:
+    """A PPO policy with frozen observation normalisation.
+
+    Parameters
+    ----------
+    model : stable_baselines3.PPO
+        The trained model; only its policy is used.
+    obs_rms : stable_baselines3.common.running_mean_std.RunningMeanStd or None
+        Observation statistics (mean, var) the policy was trained with; ``None`` when training
+        did not normalise observations. A deep copy is kept, so that a training run that keeps
+        updating its own statistics cannot move them under a running evaluation.
+    clip_obs : float
+        Normalised observations are clipped to [-clip_obs, clip_obs], as VecNormalize does.
+    epsilon : float
+        Added to the variance before the square root, as VecNormalize does.
+    path : str or None
+        Where the model came from (for messages and ``repr``).
+
+    Notes
+    -----
+    A model trained with ``action_repeat`` = k (saved in its .zip) decided every k control
+    steps; the agent does the same: it queries the policy on the first step of an episode
+    (``reset()``, or ``episode_start`` true) and every k steps after, and holds the action in
+    between. That is a slower controller than one that acts every step, never a faster one.
+    """
+
+    def __init__(self, model, obs_rms=None, *, clip_obs: float = 10.0, epsilon: float = 1e-8,
+                 path: str | None = None):  # fmt: skip
+        self.model = model
+        self.action_space = model.action_space
+        self.observation_space = model.observation_space
+        self.path = path
+        self.clip_obs = float(clip_obs)
+        self.epsilon = float(epsilon)
+        self.action_repeat = int(getattr(model, "action_repeat", 1) or 1)
+        self._held = None  # (n, action) held since the last decision, per observation row
+        self._age = None  # (n,) control steps since that decision
+        if obs_rms is None:
+            self._mean = self._std = None
+        else:
+            obs_rms = copy.deepcopy(obs_rms)
+            self._mean = np.asarray(obs_rms.mean, dtype=np.float64)
+            self._std = np.sqrt(np.asarray(obs_rms.var, dtype=np.float64) + self.epsilon)
+
+    @classmethod
+    def from_vecnormalize(cls, model, vecnormalize=None, *, path: str | None = None) -> PPOAgent:
+        """The agent of an in-memory model and its (VecNormalize) statistics, frozen now."""
+        if vecnormalize is None or not getattr(vecnormalize, "norm_obs", False):
+            return cls(model, None, path=path)
+        return cls(model, vecnormalize.obs_rms, clip_obs=vecnormalize.clip_obs,
+                   epsilon=vecnormalize.epsilon, path=path)  # fmt: skip
+
+    def normalize(self, observation) -> np.ndarray:
+        """The observation (one, or a batch along axis 0) as the policy saw it in training."""
+        obs = np.asarray(observation, dtype=np.float64)
+        if self._mean is None:
+            return obs.astype(np.float32)
+        # the same formula and float path as VecNormalize.normalize_obs
+        return np.clip((obs - self._mean) / self._std, -self.clip_obs, self.clip_obs).astype(
+            np.float32
+        )
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """The action for a raw (unnormalised) observation, inside the action space.
+
+        ``observation`` is one observation of shape (n,) or a batch (n_envs, n), as
+        ``stable_baselines3.common.evaluation.evaluate_policy`` passes; the action has the
+        matching shape. ``state`` is returned as given: the policy is an MLP, and the held
+        action of an ``action_repeat`` model is kept by the agent (restarted by ``reset()`` or
+        ``episode_start``), so callers that do not pass state back get the same actions.
+        """
+        obs = np.asarray(observation)
+        n = self.observation_space.shape[0]
+        if obs.shape[-1:] != (n,) or obs.ndim > 2:
+            raise ValueError(
+                f"observation must have shape ({n},) or (n_envs, {n}) for the PPO model "
+                f"{self.path or ''}, got {obs.shape}"
+            )
+        if self.action_repeat == 1:
+            return self._act(obs, deterministic), state
+        rows = obs.reshape(-1, n)
+        if self._held is None or len(self._held) != len(rows):
+            self._held = np.zeros((len(rows),) + self.action_space.shape, self.action_space.dtype)
+            self._age = np.zeros(len(rows), dtype=np.int64)  # 0: decide now
+        if episode_start is not None:
+            self._age[np.asarray(episode_start, dtype=bool).reshape(-1)] = 0
+        decide = self._age % self.action_repeat == 0
+        if decide.any():
+            self._held[decide] = self._act(rows[decide], deterministic)
+        self._age += 1
+        held = self._held.copy()
+        return (held if obs.ndim == 2 else held[0]), state
+
+    def _act(self, obs, deterministic):
+        action, _ = self.model.predict(self.normalize(obs), deterministic=deterministic)
+        low, high = self.action_space.low, self.action_space.high
+        return np.clip(action, low, high).astype(self.action_space.dtype)
+
+    def reset(self) -> None:
+        """Start a new episode: the next call decides (the policy itself is memoryless)."""
+        self._held = self._age = None
+
+    def __repr__(self) -> str:
+        return (f"PPOAgent(path={self.path!r}, normalised={self._mean is not None}, "
+                f"action_repeat={self.action_repeat})")  # fmt: skip
+
+
+def resolve_paths(path) -> tuple[Path, Path]:
+    """(model .zip, VecNormalize .pkl) for ``path``: a training folder, checkpoint or .zip.
+
+    Raises
+    ------
+    FileNotFoundError
+        Naming the path and the files that were expected there.
+    """
+    if path is None:
+        raise ValueError(
+            "the ppo agent needs path=FOLDER (what `train.py train --out FOLDER` wrote) "
+            "or path=MODEL.zip; got path=None (agent spec 'ppo=PATH')"
+        )
+    p = Path(path)
+    if p.is_dir():
+        if (p / MODEL_FILE).is_file():
+            model, stats = p / MODEL_FILE, p / STATS_FILE
+        elif (p / CHECKPOINT_STATE).is_file():  # OUT/checkpoint: step-tagged files
+            state = _read_checkpoint_state(p)
+            model, stats = p / state["model"], p / state["vecnormalize"]
+        else:
+            raise FileNotFoundError(
+                f"no PPO model in folder {str(p)!r}: expected {MODEL_FILE} (and {STATS_FILE}) "
+                "as written by `train.py train --out FOLDER`"
+            )
+    elif p.suffix == ".zip" or p.with_suffix(".zip").is_file():
+        model = p if p.suffix == ".zip" else p.with_suffix(".zip")
+        stats = model.parent / STATS_FILE
+    else:
+        raise FileNotFoundError(
+            f"PPO model path {str(p)!r} does not exist: expected a training folder "
+            f"(with {MODEL_FILE} and {STATS_FILE}) or a model .zip"
+        )
+    if not model.is_file():
+        raise FileNotFoundError(f"PPO model file {str(model)!r} does not exist")
+    if not stats.is_file():
+        raise FileNotFoundError(
+            f"observation statistics {str(stats)!r} not found beside the model {str(model)!r}: "
+            f"expected the {STATS_FILE} that training saves with it (a policy evaluated with "
+            "other statistics than it was trained with acts on the wrong inputs)"
+        )
+    return model, stats
+
+
+def _read_checkpoint_state(folder: Path) -> dict:
+    file = folder / CHECKPOINT_STATE
+    try:
+        state = json.loads(file.read_text())
+        _ = state["model"], state["vecnormalize"], state["num_timesteps"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ValueError(
+            f"checkpoint state {str(file)!r} is unreadable or incomplete ({err}); expected JSON "
+            "with keys 'model', 'vecnormalize' and 'num_timesteps'"
+        ) from err
+    return state
+
+
+def load_model(model_path, env=None, **kwargs):
+    """Load an SB3 PPO model on the CPU, answering a bad file with a ValueError naming it."""
+    from stable_baselines3 import PPO
+
+    model_path = Path(model_path)
+    try:
+        return PPO.load(model_path, env=env, device="cpu", **kwargs)
+    except FileNotFoundError:
+        raise
+    except Exception as err:  # zipfile, pickle, torch and KeyError all mean a bad file
+        raise ValueError(
+            f"could not load the PPO model {str(model_path)!r}: {type(err).__name__}: {err}. "
+            "Expected a stable-baselines3 PPO .zip as written by `train.py train`; the file may "
+            "be truncated or corrupted (retrain, or use OUT/checkpoint or OUT/best)"
+        ) from err
+
+
+def load_stats(stats_path):
+    """The VecNormalize object saved at ``stats_path`` (without a venv; statistics only)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    stats_path = Path(stats_path)
+    try:
+        with open(stats_path, "rb") as f:
+            stats = pickle.load(f)
+    except FileNotFoundError:
+        raise
+    except Exception as err:  # truncated pickle, wrong file, missing class
+        raise ValueError(
+            f"could not read the observation statistics {str(stats_path)!r}: "
+            f"{type(err).__name__}: {err}. Expected the VecNormalize pickle that training saves "
+            f"as {STATS_FILE}"
+        ) from err
+    if not isinstance(stats, VecNormalize):
+        raise ValueError(
+            f"{str(stats_path)!r} holds a {type(stats).__name__}, expected a VecNormalize "
+            "(observation statistics) as saved by training"
+        )
+    return stats
+
+
+def _env_obs_size(env) -> int:
+    base = getattr(env, "unwrapped", env)
+    layout = getattr(base, "layout", None)
+    if layout is not None:
+        return int(layout.size)
+    return int(env.observation_space.shape[-1])
+
+
+@register_agent("ppo")
+def build_ppo(env, path=None, **options) -> PPOAgent:
+    """Load the PPO agent trained into ``path`` for ``env``.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        A BAUV env (wrapped or not); only its observation layout size is read, to check that
+        the model was trained on the same observation layout.
+    path : str or pathlib.Path
+        The folder ``train.py train --out`` wrote (``model.zip`` + ``vecnormalize.pkl``), its
+        ``best`` or ``checkpoint`` subfolder, or a model ``.zip`` with the statistics beside it.
+    **options
+        None are accepted; an unknown one raises ``TypeError`` rather than being ignored.
+
+    Raises
+    ------
+    FileNotFoundError
+        A missing folder, model or statistics file.
+    ValueError
+        A corrupted file, or a model whose observation size differs from the env's layout.
+    """
+    if options:
+        raise TypeError(f"the ppo agent takes only path=..., got unknown options {sorted(options)}")
+    model_path, stats_path = resolve_paths(path)
+    stats = load_stats(stats_path)
+    model = load_model(model_path)
+    expected = _env_obs_size(env)
+    got = model.observation_space.shape
+    if got != (expected,):
+        raise ValueError(
+            f"the PPO model {str(model_path)!r} takes observations of shape {got}, but this env's "
+            f"observation layout has {expected} entries: it was trained with another "
+            "observation layout (n_preview / observe_current); evaluate it on an env made with "
+            "the env_kwargs in its config.json"
+        )
+    if stats.norm_obs and np.shape(stats.obs_rms.mean) != got:
+        raise ValueError(
+            f"observation statistics {str(stats_path)!r} have shape "
+            f"{np.shape(stats.obs_rms.mean)}, but the model {str(model_path)!r} takes {got}: "
+            "the two files come from different runs"
+        )
+    if model.action_space.shape != env.action_space.shape:
+        raise ValueError(
+            f"the PPO model {str(model_path)!r} outputs actions of shape "
+            f"{model.action_space.shape}, the env expects {env.action_space.shape}"
+        )
+    return PPOAgent.from_vecnormalize(model, stats, path=str(model_path))
