@@ -58,7 +58,7 @@ def _train_cmd(out, hp, *extra):
 
 def _train(out, hp, *extra) -> dict:
     proc = subprocess.run(_train_cmd(out, hp, *extra), capture_output=True, text=True,
-                          env=_env(), cwd=ROOT, timeout=120)  # fmt: skip
+                          env=_env(), cwd=ROOT, timeout=600)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout[proc.stdout.index("{") :])
 
@@ -152,11 +152,11 @@ def test_interruption_leaves_a_resumable_checkpoint(runs, tmp_path, signum):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=_env(), cwd=ROOT)  # fmt: skip
     state = out / "checkpoint" / "state.json"
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 300  # generous: a busy 2-core machine is slow
     while not state.is_file() and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
     proc.send_signal(signum)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr[-3000:]
     result = json.loads(stdout[stdout.index("{") :])
     assert result["interrupted"]
