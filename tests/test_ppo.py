@@ -152,11 +152,16 @@ def test_interruption_leaves_a_resumable_checkpoint(runs, tmp_path, signum):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=_env(), cwd=ROOT)  # fmt: skip
     state = out / "checkpoint" / "state.json"
-    deadline = time.monotonic() + 300  # generous: a busy 2-core machine is slow
-    while not state.is_file() and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-    proc.send_signal(signum)
-    stdout, stderr = proc.communicate(timeout=300)
+    try:
+        deadline = time.monotonic() + 300  # generous: a busy 2-core machine is slow
+        while not state.is_file() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.2)
+        proc.send_signal(signum)
+        stdout, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:  # never leave a million-step run behind a failed test
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 0, stderr[-3000:]
     result = json.loads(stdout[stdout.index("{") :])
     assert result["interrupted"]
