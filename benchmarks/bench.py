@@ -131,11 +131,12 @@ def main(argv=None):
         )
     if not args.no_ppo:
         try:
-            from bench_ppo import bench_ppo  # benchmarks/bench_ppo.py, beside this file
+            from bench_ppo import bench_ppo, print_rows  # benchmarks/bench_ppo.py
         except ImportError as err:  # pragma: no cover - only while PPO is not installed
             print(f"PPO throughput skipped: {err}")
         else:
-            bench_ppo()
+            print()
+            print_rows(bench_ppo())
     return rows
 
 

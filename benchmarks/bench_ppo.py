@@ -26,7 +26,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-__all__ = ["bench_ppo", "measure", "main"]
+__all__ = ["bench_ppo", "measure", "main", "print_rows"]
 
 ENV_ID = "BAUV-Lemniscate-v0"
 
@@ -63,15 +63,21 @@ def measure(env_id: str, vec_env: str, n_envs: int, seconds: float, hp: dict) ->
     from stable_baselines3 import PPO
     from stable_baselines3.common import vec_env as sb3_vec
 
-    from agents.training import _ppo_kwargs, make_train_env
+    from agents.training import _action_repeat_wrapper, _ppo_kwargs, make_train_env
 
+    k = int(hp.get("action_repeat", 1))
     rollout = hp["n_steps"] * hp["n_envs"]
     kw = _ppo_kwargs({**hp, "n_steps": max(1, rollout // n_envs),
                       "batch_size": min(hp["batch_size"], rollout)})  # fmt: skip
     if env_id.startswith("BAUV"):
         venv = make_train_env(env_id, n_envs, {**hp, "vec_env": vec_env})
     else:
-        fns = [lambda: gym.make(env_id) for _ in range(n_envs)]
+
+        def fn():
+            env = gym.make(env_id)
+            return _action_repeat_wrapper()(env, k) if k > 1 else env
+
+        fns = [fn for _ in range(n_envs)]
         venv = sb3_vec.VecMonitor(
             sb3_vec.DummyVecEnv(fns) if vec_env == "dummy" else sb3_vec.SubprocVecEnv(fns)
         )
@@ -82,7 +88,8 @@ def measure(env_id: str, vec_env: str, n_envs: int, seconds: float, hp: dict) ->
         model.learn(10**9, callback=timer)
     finally:
         venv.close()
-    return (timer.n1 - timer.n0) / (timer.t1 - timer.t0)
+    # SB3 counts decisions; each is k control (env) steps
+    return k * (timer.n1 - timer.n0) / (timer.t1 - timer.t0)
 
 
 def bench_ppo(seconds: float = 10.0, env_id: str = ENV_ID) -> list[dict]:
@@ -99,8 +106,10 @@ def bench_ppo(seconds: float = 10.0, env_id: str = ENV_ID) -> list[dict]:
     Returns
     -------
     list of dict
-        ``name``, ``env_id``, ``vec_env``, ``n_envs``, ``steps_per_s`` and ``ratio`` (to
-        PPO on Pendulum-v1 with the default n_envs and settings, DummyVecEnv).
+        ``name``, ``env_id``, ``vec_env``, ``n_envs``, ``steps_per_s`` (control steps, i.e.
+        env steps, per second: SB3's decisions times the action repeat) and ``ratio`` (to PPO
+        on Pendulum-v1 with the default n_envs and settings, action repeat included, in a
+        DummyVecEnv).
     """
     import torch
 
@@ -109,18 +118,22 @@ def bench_ppo(seconds: float = 10.0, env_id: str = ENV_ID) -> list[dict]:
     torch.set_num_threads(1)
     hp = load_hyperparams(env_id)
     n = int(hp["n_envs"])
+    # the sweep runs one env group (no env_mix): the defaults' groups are separate native envs,
+    # and n_envs = 1 cannot be split over them
+    single = {**hp, "env_mix": [{}]}
     configs = [
-        ("defaults", env_id, hp["vec_env"], n),
-        ("Pendulum-v1, same settings", "Pendulum-v1", "dummy", n),
+        (f"defaults ({len(hp['env_mix'])} env groups)", env_id, hp["vec_env"], n, hp),
+        ("Pendulum-v1, same settings", "Pendulum-v1", "dummy", n, hp),
+        (f"native x{n}, one group", env_id, "native", n, single),
     ]
     for k in (1, 4, 8):
-        configs.append((f"DummyVecEnv x{k}", env_id, "dummy", k))
-    configs.append(("SubprocVecEnv x4", env_id, "subproc", 4))
+        configs.append((f"DummyVecEnv x{k}", env_id, "dummy", k, single))
+    configs.append(("SubprocVecEnv x4", env_id, "subproc", 4, single))
     for k in (1, 8):
-        configs.append((f"native x{k}", env_id, "native", k))
+        configs.append((f"native x{k}", env_id, "native", k, single))
     rows = []
-    for name, eid, vec, k in configs:
-        rate = measure(eid, vec, k, seconds, hp)
+    for name, eid, vec, k, settings in configs:
+        rate = measure(eid, vec, k, seconds, settings)
         rows.append({"name": name, "env_id": eid, "vec_env": vec, "n_envs": k,
                      "steps_per_s": rate})  # fmt: skip
     ref = rows[1]["steps_per_s"]
@@ -133,13 +146,16 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=10.0, help="wall time per configuration")
     args = p.parse_args(argv)
-    rows = bench_ppo(args.seconds)
+    print_rows(bench_ppo(args.seconds))
+    return 0
+
+
+def print_rows(rows) -> None:
     print(f"PPO training throughput (env steps/s, updates included), {os.cpu_count()} CPUs")
     print(f"{'configuration':<28} {'vec_env':<8} {'n_envs':>6} {'steps/s':>9} {'/Pendulum':>9}")
     for r in rows:
         print(f"{r['name']:<28} {r['vec_env']:<8} {r['n_envs']:>6} {r['steps_per_s']:>9.0f} "
               f"{r['ratio']:>9.2f}")  # fmt: skip
-    return 0
 
 
 if __name__ == "__main__":

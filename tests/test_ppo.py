@@ -143,9 +143,36 @@ def test_resume_continues_from_the_step_it_stopped(runs):
     assert b2["total_wall_time_s"] > b1["total_wall_time_s"]
 
 
+def test_ctrl_c_leaves_a_resumable_checkpoint(tmp_path):
+    """KeyboardInterrupt anywhere in training: checkpoint written, train() returns."""
+    import threading
+
+    import yaml
+
+    from agents.training import TrainConfig, train
+
+    hp = yaml.safe_load(SMALL_YAML)[ENV_ID]
+    state = tmp_path / "checkpoint" / "state.json"
+
+    def interrupt():  # Ctrl-C once the first checkpoint is there
+        deadline = time.monotonic() + 60
+        while not state.is_file() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=interrupt, daemon=True).start()
+    result = train(TrainConfig(env_id=ENV_ID, total_timesteps=10**6, out=tmp_path,
+                               hyperparams=hp, progress=False))  # fmt: skip
+    assert result["interrupted"] and not (tmp_path / "model.zip").exists()
+    assert json.loads(state.read_text())["num_timesteps"] == result["num_timesteps"] >= 1024
+    resumed = train(TrainConfig(env_id=ENV_ID, total_timesteps=result["num_timesteps"] + 1024,
+                                out=tmp_path, resume=True, progress=False))  # fmt: skip
+    assert resumed["num_timesteps"] >= result["num_timesteps"] + 1024
+    assert (tmp_path / "model.zip").is_file()
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "Ctrl-C"])
-def test_interruption_leaves_a_resumable_checkpoint(runs, tmp_path, signum):
+def test_sigterm_leaves_a_resumable_checkpoint(runs, tmp_path):
     out = tmp_path / "run"
     proc = subprocess.Popen(_train_cmd(out, runs["hp"], "--total-timesteps", "1000000",
                                        "--eval-freq", "1024"),
@@ -156,7 +183,7 @@ def test_interruption_leaves_a_resumable_checkpoint(runs, tmp_path, signum):
         deadline = time.monotonic() + 300  # generous: a busy 2-core machine is slow
         while not state.is_file() and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.2)
-        proc.send_signal(signum)
+        proc.send_signal(signal.SIGTERM)
         stdout, stderr = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:  # never leave a million-step run behind a failed test
