@@ -98,8 +98,35 @@ class HullParams:
             )
 
 
+class _FoilGeometry:
+    """Quantities derived from a fin's fields (chord, span, mass, f_max, amplitude_lag_cycles),
+    shared by the caudal fin and the dorsal/heave fins."""
+
+    @property
+    def semichord(self) -> float:
+        """b = c/2 in m (the paper's "a")."""
+        return 0.5 * self.chord
+
+    @property
+    def inertia(self) -> float:
+        """I_alpha = m_f c^2 / 12 about the pivot, kg m^2 ([A] MODEL B §1.1)."""
+        return self.mass * self.chord**2 / 12.0
+
+    @property
+    def planform_area(self) -> float:
+        """Chord times span of one fin, m^2 (Table 1's 0.0757 m^2 for the caudal fin is about
+        its wetted area, MODEL B §1.7 #14)."""
+        return self.chord * self.span
+
+    @property
+    def amplitude_time_constant(self) -> float:
+        """T_a = amplitude_lag_cycles / f_max, s: lag of the flapping amplitude ([A] B §5;
+        0.190 s caudal, 0.167 s dorsal by default)."""
+        return self.amplitude_lag_cycles / self.f_max
+
+
 @dataclass(frozen=True)
-class CaudalFinParams:
+class CaudalFinParams(_FoilGeometry):
     """NACA 63-015A caudal flapping foil (Table 1) and its assumed structure (MODEL B §1.1)."""
 
     chord: float = 0.16  # m, Table 1
@@ -149,29 +176,9 @@ class CaudalFinParams:
                 f"got {self.reverse_thrust_ratio!r}"
             )
 
-    @property
-    def semichord(self) -> float:
-        """b = c/2 in m (the paper's "a")."""
-        return 0.5 * self.chord
-
-    @property
-    def inertia(self) -> float:
-        """I_alpha = m_f c^2 / 12 about the pivot, kg m^2 ([A] MODEL B §1.1)."""
-        return self.mass * self.chord**2 / 12.0
-
-    @property
-    def planform_area(self) -> float:
-        """Chord times span, m^2 (Table 1's 0.0757 m^2 is about the wetted area, B §1.7 #14)."""
-        return self.chord * self.span
-
-    @property
-    def amplitude_time_constant(self) -> float:
-        """T_a = amplitude_lag_cycles / f_max, s: lag of the flapping amplitude ([A] B §5)."""
-        return self.amplitude_lag_cycles / self.f_max
-
 
 @dataclass(frozen=True)
-class DorsalFinParams:
+class DorsalFinParams(_FoilGeometry):
     """One dorsal fin of the pair (Table 3); the heave pair is a copy (MODEL B §1.4)."""
 
     chord: float = 0.0796  # m, Table 3
@@ -213,26 +220,6 @@ class DorsalFinParams:
             raise ValueError(
                 f"DorsalFinParams.pivot must lie in [-1, 1] semichords, got {self.pivot!r}"
             )
-
-    @property
-    def semichord(self) -> float:
-        """b = c/2 in m."""
-        return 0.5 * self.chord
-
-    @property
-    def inertia(self) -> float:
-        """I_alpha = m_f c^2 / 12 about the pivot, kg m^2 ([A], as CaudalFinParams.inertia)."""
-        return self.mass * self.chord**2 / 12.0
-
-    @property
-    def planform_area(self) -> float:
-        """Chord times span of one fin, m^2."""
-        return self.chord * self.span
-
-    @property
-    def amplitude_time_constant(self) -> float:
-        """T_a = amplitude_lag_cycles / f_max, s (0.167 s by default)."""
-        return self.amplitude_lag_cycles / self.f_max
 
 
 # Nominal actuator capacities [tau_X N, tau_Y N, tau_Z N, tau_N N m]: MODEL A. tau_X = 100 N is
