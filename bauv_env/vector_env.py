@@ -94,13 +94,24 @@ class BAUVVectorEnv(VectorEnv):
         options = dict(options or {})
         unknown = set(options) - {"initial_offset", "reset_mask"}
         if unknown:
-            raise ValueError(f"reset options take 'initial_offset' only, got {sorted(unknown)}")
+            raise ValueError(
+                f"reset options take 'initial_offset' and 'reset_mask' only, got {sorted(unknown)}"
+            )
         offsets = options.get("initial_offset")
         if offsets is not None:
             offsets = np.broadcast_to(np.asarray(offsets, float), (n, 4))
+        mask = options.get("reset_mask")  # gymnasium's convention: reset only these sub-envs
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.shape != (n,) or mask.dtype != bool:
+                raise ValueError(f"options['reset_mask'] must be {n} bools, got {mask!r}")
         for i in range(n):
-            self._reset_one(i, seeds[i], None if offsets is None else offsets[i])
-        self._needs_reset[:] = False
+            if mask is None or mask[i]:
+                self._reset_one(i, seeds[i], None if offsets is None else offsets[i])
+        if mask is None:
+            self._needs_reset[:] = False
+        else:
+            self._needs_reset[mask] = False
         self._started = True
         return self._observation(), self._info()
 

@@ -305,3 +305,16 @@ def test_custom_callable_trajectory():
     obs, info = env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros(4))
     np.testing.assert_allclose(info["reference"], [0.005, 0, 0])
+
+
+def test_vector_reset_mask_resets_only_the_masked_envs():
+    venv = gym.make_vec(
+        "BAUV-LemniscateCurrent-v0", num_envs=2, vectorization_mode="vector_entry_point"
+    )
+    venv.reset(seed=0)
+    for _ in range(5):
+        venv.step(np.ones((2, 4), np.float32))
+    _, info = venv.reset(options={"reset_mask": np.array([True, False])})
+    np.testing.assert_array_equal(info["t"], [0.0, 0.25])
+    with pytest.raises(ValueError, match="reset_mask"):
+        venv.reset(options={"reset_mask": [1, 0]})
