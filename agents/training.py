@@ -253,8 +253,8 @@ class BAUVBatchVecEnv:
     PPO's rollouts several times cheaper. It autoresets in gymnasium's NEXT_STEP mode, while SB3
     expects the first observation of the next episode in the step that ends one (with the last
     one in ``info["terminal_observation"]``): this adapter resets a finished sub-env at once,
-    through the env's per-env reset (the same draws, from the same per-env RNG, as a single
-    ``BAUVEnv.reset()``), so that sub-env i follows the episodes of a single env seeded
+    through ``reset(options={"reset_mask": ...})`` (the same draws, from the same per-env RNG,
+    as a single ``BAUVEnv.reset()``), so that sub-env i follows the episodes of a single env seeded
     ``seed + i`` (``tests/test_ppo.py`` checks this against DummyVecEnv).
 
     Parameters
@@ -338,15 +338,14 @@ def _batch_vec_env_class():
                 live = ~done
                 total[live] += r[live]
                 ended = (term | trunc) & live
-                for i in np.flatnonzero(ended):
-                    infos[i]["terminal_observation"] = o[i].astype(np.float32)
-                    infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
-                    # SB3 semantics: reset now (BAUVVectorEnv would reset on its next step)
-                    g._reset_one(i, None, None)
-                    g._needs_reset[i] = False
+                if ended.any():
+                    for i in np.flatnonzero(ended):
+                        infos[i]["terminal_observation"] = o[i].astype(np.float32)
+                        infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+                    # SB3 semantics: reset now (BAUVVectorEnv would reset on its next step);
+                    # the observation returned is then that of the new episode.
+                    o, _ = g.reset(options={"reset_mask": ended})
                 done |= ended
-            if ended.any():  # reset in the last sub-step: the observation is of the new episode
-                o = g._observation()
             return o, total, done, infos
 
         def step_wait(self):

@@ -69,6 +69,7 @@ import math
 
 import numpy as np
 
+from bauv_env.elementwise import ARRAY, SCALAR, interp_scalar, interp_slopes
 from bauv_env.params import CAPACITIES, CaudalFinParams, DorsalFinParams
 from bauv_env.theodorsen import FIT_DENOMINATOR, FIT_NUMERATOR, theodorsen
 
@@ -179,6 +180,67 @@ def denormalize(action, capacities=CAPACITIES, *, clip: bool = True) -> np.ndarr
     return a * cap
 
 
+# ----------------------------------------------------------------------------- fin kernels
+# One channel's amplitude dynamics and force, written once for Python floats (ops=SCALAR, one
+# vehicle) and numpy arrays (ops=ARRAY: any batch, per-channel constants broadcast), so that
+# the single env and the vector env produce the same bits (see bauv_env.elementwise).
+
+
+def speed_limits(ratio, ops):
+    """(limit, capped ratio) of a fin at speed factor r = ``ratio``.
+
+    ``limit`` is the drive's cap on |A|: above the nominal speed (r > 1) the force would exceed
+    nominal, so A <= 1/sqrt(r); below it the cap is the full stroke, 1. The capacity there is
+    min(1, r) times the nominal one: ``capped ratio`` = min(1, r).
+    """
+    return ops.sqrt(ops.minimum(1.0, 1.0 / ratio)), ops.minimum(ratio, 1.0)
+
+
+def amplitude_target(amp, command, ratio, limit, inv_reverse, ops):
+    """(a0, target) of the signed amplitude fraction A of a fin channel.
+
+    ``amp`` is the present A, ``command`` the normalised force command in [-1, 1], ``ratio``
+    the speed factor r(U), ``limit`` from :func:`speed_limits`, and ``inv_reverse``
+    1 / reverse_thrust_ratio (0: no reverse stroke; None: a symmetric fin). ``a0`` is the
+    present A within the limit, ``target`` the A that makes the commanded force:
+    A|A| r cap_nom (g for reverse) = c cap_nom, so |A| = sqrt(|c| / (g r)), signed as c.
+    """
+    a0 = ops.clip(amp, -limit, limit)
+    magnitude = abs(command) / ratio  # abs() is np.absolute on arrays
+    if inv_reverse is not None:
+        magnitude = magnitude * ops.where(command < 0, inv_reverse, 1.0)
+    return a0, ops.copysign(ops.minimum(ops.sqrt(magnitude), limit), command)
+
+
+def fin_channel(
+    amp, command, ratio, limits, capacity, reverse, inv_reverse, decay_end, decay_mids, ops
+):
+    """One control step of a fin channel: (new amplitude fraction, [force on each sub-step]).
+
+    ``limits`` is :func:`speed_limits` of ``ratio``. The amplitude fraction A follows its
+    target with the exact first-order lag: ``decay_end`` = exp(-dt / T_a) and ``decay_mids``
+    exp(-t_j / T_a) at each hull sub-step's midpoint t_j. The force on a sub-step is the
+    cycle-mean force at the midpoint amplitude, tau = capacity r A|A|, times ``reverse`` (the
+    reverse-stroke ratio; None: a symmetric fin) for A < 0. A <= limit already bounds it by
+    the capacity min(1, r) capacity; the clip removes rounding excess. ``capacity`` is the
+    nominal capacity (N, or N m for yaw).
+    """
+    limit, capped = limits
+    a0, target = amplitude_target(amp, command, ratio, limit, inv_reverse, ops)
+    gap = a0 - target
+    gain = capacity * ratio
+    cap = capacity * capped
+    low = -cap if reverse is None else -cap * reverse
+    forces = []
+    for decay in decay_mids:
+        a = target + gap * decay
+        force = gain * (a * abs(a))
+        if reverse is not None:
+            force = force * ops.where(a < 0, reverse, 1.0)
+        forces.append(ops.clip(force, low, cap))
+    return target + gap * decay_end, forces
+
+
 # ----------------------------------------------------------------------------- base class
 
 
@@ -215,6 +277,7 @@ class Actuator:
             raise ValueError(f"substeps must be >= 1, got {substeps!r}")
         self.dt = float(dt)
         self.substeps = int(substeps)
+        self._cap = tuple(self.capacities.tolist())  # Python floats for step_components
 
     def __repr__(self) -> str:
         return (
@@ -288,6 +351,16 @@ class Actuator:
         """
         return self._advance(state, command, inflow_speed, state.shape[:-1])
 
+    def step_components(self, state: list, command: list, inflow_speed: float):
+        """:meth:`step_trusted` for one vehicle on Python floats (the single env's path).
+
+        ``state`` is a list of ``state_size`` floats, ``command`` 4 floats already checked and
+        clipped, ``inflow_speed`` a float. Returns (new state list, forces: one 4-tuple of
+        floats per hull sub-step). Same bits as :meth:`step` on arrays.
+        """
+        new, tau_sub = self.step_trusted(np.array(state), np.array(command), inflow_speed)
+        return new.tolist(), [tuple(t) for t in tau_sub.tolist()]
+
     def _advance(self, s, c, u, batch):
         raise NotImplementedError
 
@@ -311,6 +384,11 @@ class IdealActuator(Actuator):
             tau = np.broadcast_to(tau, batch + (4,))
         tau_sub = np.repeat(tau[..., None, :], self.substeps, axis=-2)
         return np.zeros(batch + (0,)), tau_sub
+
+    def step_components(self, state, command, inflow_speed):
+        c0, c1, c2, c3 = command
+        tau = (c0 * self._cap[0], c1 * self._cap[1], c2 * self._cap[2], c3 * self._cap[3])
+        return [], [tau] * self.substeps
 
     def capacity(self, inflow_speed) -> np.ndarray:
         u = _as_float_array(inflow_speed, "inflow_speed")
@@ -390,11 +468,30 @@ class FinActuator(Actuator):
         # (capacity exactly nominal there); 400 nodes keep the interpolation error < 1e-5.
         self._grid_c, self._tab_c = self._table(caudal, self.frequencies[0], c2_nom[0])
         self._grid_d, self._tab_d = self._table(dorsal, self.frequencies[1], c2_nom[1])
+        # The same tables as Python lists, with np.interp's slopes, for one vehicle.
+        self._interp_c = (self._grid_c.tolist(), self._tab_c.tolist())
+        self._interp_c += (interp_slopes(*self._interp_c),)
+        self._interp_d = (self._grid_d.tolist(), self._tab_d.tolist())
+        self._interp_d += (interp_slopes(*self._interp_d),)
         # Exact lag over the sub-step midpoints and the whole step.
         h = self.dt / self.substeps
         t_mid = (np.arange(self.substeps) + 0.5) * h
         self._decay_mid = np.exp(-np.outer(t_mid, 1.0 / self.time_constants))  # (S, 4)
         self._decay_end = np.exp(-self.dt / self.time_constants)
+        # Per channel, as Python floats: (capacity, reverse, 1/reverse, decay_end, decay_mid's),
+        # the arguments of fin_channel; the reverse factors are None where the channel is
+        # symmetric.
+        self._channels = tuple(
+            (cap, None if rev == 1.0 else rev, None if rev == 1.0 else inv, end, tuple(mid))
+            for cap, rev, inv, end, mid in zip(
+                self._cap,
+                self._reverse.tolist(),
+                self._inv_reverse.tolist(),
+                self._decay_end.tolist(),
+                self._decay_mid.T.tolist(),
+                strict=True,
+            )
+        )
         for arr in (self.frequencies, self.time_constants, self.amplitude_limits):
             arr.setflags(write=False)
 
@@ -435,38 +532,46 @@ class FinActuator(Actuator):
     def _targets(self, s, c, u, batch):
         """Return (r, limit, a0, target), each of shape batch + (4,)."""
         r = self._ratio_of(np.abs(u))
-        # Above the nominal speed the drive caps the force at nominal: A <= 1/sqrt(r).
-        limit = np.sqrt(np.minimum(1.0, 1.0 / r))
-        a0 = np.minimum(np.maximum(s[..., :4], -limit), limit)
-        # A|A| r cap_nom (g for reverse) = c cap_nom  =>  |A| = sqrt(|c| / (g r)).
-        mag = np.abs(c) / r
-        if not self._symmetric:
-            mag = mag * np.where(c < 0, self._inv_reverse, 1.0)
-        target = np.sign(c) * np.minimum(np.sqrt(mag), limit)
+        limit, _ = speed_limits(r, ARRAY)
+        inv_reverse = None if self._symmetric else self._inv_reverse
+        a0, target = amplitude_target(s[..., :4], c, r, limit, inv_reverse, ARRAY)
         return r, limit, a0, target
 
-    def _force(self, amp, r, limit):
-        """Cycle-mean force of amplitude fractions ``amp`` (..., S, 4) at speed ratio r."""
-        r = r[..., None, :]
-        force = (self.capacities * r) * (amp * np.abs(amp))
-        # A <= limit already bounds this by the capacity; the clip removes rounding excess.
-        cap = self.capacities * np.minimum(r, 1.0)
-        if self._symmetric:
-            return np.minimum(np.maximum(force, -cap), cap)
-        force = force * np.where(amp < 0, self._reverse, 1.0)
-        return np.minimum(np.maximum(force, -cap * self._reverse), cap)
-
     def _advance(self, s, c, u, batch):
-        r, limit, a0, target = self._targets(s, c, u, batch)
-        gap = (a0 - target)[..., None, :]
-        amp_mid = target[..., None, :] + gap * self._decay_mid
-        tau_sub = self._force(amp_mid, r, limit)
-        new = target + (a0 - target) * self._decay_end
+        r = self._ratio_of(np.abs(u))
+        new, forces = fin_channel(
+            s[..., :4],
+            c,
+            r,
+            speed_limits(r, ARRAY),
+            self.capacities,
+            None if self._symmetric else self._reverse,
+            None if self._symmetric else self._inv_reverse,
+            self._decay_end,
+            self._decay_mid,  # its rows: one per sub-step
+            ARRAY,
+        )
+        tau_sub = np.stack(forces, axis=-2)
         if new.shape != batch + (4,):
             new = np.broadcast_to(new, batch + (4,)).copy()
         if tau_sub.shape != batch + (self.substeps, 4):
             tau_sub = np.broadcast_to(tau_sub, batch + (self.substeps, 4)).copy()
         return new, tau_sub
+
+    def step_components(self, state, command, inflow_speed):
+        # fin_channel on floats, channel by channel (4 numbers: ~10x cheaper than numpy). A
+        # channel whose reverse ratio is 1 skips the reverse factor, which the array path
+        # multiplies by exactly 1.0: the same bits.
+        speed = abs(inflow_speed)
+        r_c = interp_scalar(speed, *self._interp_c)
+        r_d = interp_scalar(speed, *self._interp_d)
+        lim_c, lim_d = speed_limits(r_c, SCALAR), speed_limits(r_d, SCALAR)
+        cx, cy, cz, cn = self._channels
+        new_x, tau_x = fin_channel(state[0], command[0], r_c, lim_c, *cx, SCALAR)
+        new_y, tau_y = fin_channel(state[1], command[1], r_d, lim_d, *cy, SCALAR)
+        new_z, tau_z = fin_channel(state[2], command[2], r_d, lim_d, *cz, SCALAR)
+        new_n, tau_n = fin_channel(state[3], command[3], r_d, lim_d, *cn, SCALAR)
+        return [new_x, new_y, new_z, new_n], list(zip(tau_x, tau_y, tau_z, tau_n, strict=True))
 
 
 class ResolvedFinActuator(FinActuator):
@@ -484,6 +589,9 @@ class ResolvedFinActuator(FinActuator):
         + ("phase_X", "phase_Y", "phase_Z", "phase_N")
         + tuple(f"xf{j}_{ch[-1]}" for ch in _CHANNELS for j in (1, 2, 3))
     )
+
+    # One vehicle goes through the array code (the foil integration dominates its cost).
+    step_components = Actuator.step_components
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

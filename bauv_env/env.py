@@ -8,15 +8,16 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .observation import observation_components, to_body
+from .observation import ground_velocity_body, observation_components, to_body
 from .params import CAPACITIES
 from .task import (
     ReferenceTable,
     TaskConfig,
-    check_action,
+    action_components,
     draw_current,
     draw_start,
     make_config,
+    mean_over_substeps,
     tracking_reward,
 )
 
@@ -142,15 +143,15 @@ class BAUVEnv(gym.Env):
             raise ValueError(f"reset options take 'initial_offset' only, got {sorted(unknown)}")
         cfg = self.config
         self._current = draw_current(cfg, self.np_random, self._horizon_steps())
+        self._current_rows = self._current.tolist()
         eta, velocity_ground = draw_start(
             cfg, self.np_random, self.table, options.get("initial_offset")
         )
         self._k = 0
         self._state = self._initial_state(eta, velocity_ground, self._current[0])
-        self._actuator_state = self.actuator.initial_state()
-        self._action = np.zeros(4)
-        self._action_list = [0.0, 0.0, 0.0, 0.0]
-        self._tau = np.zeros(4)
+        self._actuator_state = self.actuator.initial_state().tolist()
+        self._action = [0.0, 0.0, 0.0, 0.0]
+        self._tau = (0.0, 0.0, 0.0, 0.0)
         if self.render_mode is not None:
             if self._renderer is None:
                 from .render import TrackingRenderer  # matplotlib only when rendering
@@ -160,8 +161,9 @@ class BAUVEnv(gym.Env):
                 )
             self._renderer.reset()
             self._renderer.record(self._k, self._state, self._current[0])
-        obs = self._observation()
-        info = self._info()
+        components = self._observation_components()
+        obs = np.array(components, dtype=np.float32)
+        info = self._info(components)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -174,100 +176,105 @@ class BAUVEnv(gym.Env):
         return [*map(float, eta), *body.tolist(), 0.0]
 
     def step(self, action):
+        # One vehicle on Python floats throughout (bauv_env.elementwise): the same equations
+        # as the vector env's arrays, with the same bits, at a fraction of numpy's cost.
         if self._state is None:
             raise RuntimeError("call reset() before step()")
-        previous = self._action_list
-        a = check_action(action)
+        previous = self._action
+        a = action_components(action)
         cfg = self.config
-        k = self._k
         # actuators: normalised command -> fin forces, one per hull sub-step
-        self._actuator_state, tau_sub = self.actuator.step(self._actuator_state, a, self._state[4])
-        # mean delivered force over the step (one sub-step except for the resolved fins)
-        tau_mean = tau_sub[0] if len(tau_sub) == 1 else tau_sub.sum(axis=0) / len(tau_sub)
+        self._actuator_state, tau_sub = self.actuator.step_components(
+            self._actuator_state, a, self._state[4]
+        )
+        self._tau = mean_over_substeps(tau_sub)
         # plant: hull + current over one control step
-        current = self._current[k].tolist()
+        current = self._current_rows[self._k]
         if self.linear_hull is not None:
+            s = self._state
             eta, nu = self.linear_hull.step(
-                np.array(self._state[:4]), np.array(self._state[4:]), tau_mean, current
+                np.array(s[:4]), np.array(s[4:]), np.array(self._tau), current
             )
             self._state = [*eta.tolist(), *nu.tolist()]
         else:
-            taus = tau_sub.tolist()
-            self._state = self.hull.step(self._state, taus, current, cfg.dt / len(taus))
-        self._k = k + 1
+            self._state = self.hull.step(self._state, tau_sub, current, cfg.dt / len(tau_sub))
+        self._k = k = self._k + 1
         self._action = a
-        self._action_list = a.tolist()
-        self._tau = tau_mean
-        self.table.ensure(self._k + cfg.n_preview * cfg.preview_steps)
-        if self._k >= len(self._current):
+        if k + cfg.n_preview * cfg.preview_steps >= self.table.size:
+            self.table.ensure(k + cfg.n_preview * cfg.preview_steps)
+        if k >= len(self._current_rows):
             self._extend_current()
 
         components = self._observation_components()
         obs = np.array(components, dtype=np.float32)
         s = self._state
-        ref = self.table.position[self._k].tolist()
-        error = (ref[0] - s[0], ref[1] - s[1], ref[2] - s[2])
-        finite = all(math.isfinite(x) for x in s)
+        x, y, z = self.table.position_rows[k]
+        error = (x - s[0], y - s[1], z - s[2])
+        # A finite sum can only come from finite components (a NaN or inf propagates).
+        finite = math.isfinite(sum(s)) or all(map(math.isfinite, s))
         if finite:
-            # numpy's exp (math.exp differs from it in the last bit), as in the vector env
-            reward = float(
-                tracking_reward(
-                    error, components[3], self._action_list, previous, cfg.reward, trig=np
-                )
-            )
-            terminated = math.sqrt(sum(e * e for e in error)) > cfg.max_error
+            reward = tracking_reward(error, components[3], a, previous, cfg.reward)
+            ex, ey, ez = error
+            terminated = math.sqrt(ex * ex + ey * ey + ez * ez) > cfg.max_error
         else:
             reward, terminated = -1.0, True
         if self._renderer is not None:
-            self._renderer.record(self._k, self._state, self._current[self._k])
+            self._renderer.record(k, self._state, self._current[k])
             if self.render_mode == "human":
                 self.render()
-        return obs, reward, terminated, False, self._info()
+        return obs, reward, terminated, False, self._info(components)
 
     def _extend_current(self):
         # Beyond the tabulated horizon (no TimeLimit): continue the series from the same RNG.
         more = draw_current(self.config, self.np_random, len(self._current))
         self._current = np.concatenate([self._current, more[1:]])
+        self._current_rows = self._current.tolist()
 
     def _observation_components(self) -> list:
         cfg, k, tab = self.config, self._k, self.table
-        preview = [
-            tab.position[k + j * cfg.preview_steps].tolist() for j in range(1, cfg.n_preview + 1)
-        ]
+        positions = tab.position_rows
+        preview = [positions[k + j * cfg.preview_steps] for j in range(1, cfg.n_preview + 1)]
         return observation_components(
             self.layout,
             self._state,
-            tab.position[k].tolist(),
-            tab.velocity[k].tolist(),
-            tab.acceleration[k].tolist(),
+            positions[k],
+            tab.velocity_rows[k],
+            tab.acceleration_rows[k],
             preview,
-            self._current[k].tolist(),
-            self._action_list,
+            self._current_rows[k],
+            self._action,
         )
 
     def _observation(self) -> np.ndarray:
         return np.array(self._observation_components(), dtype=np.float32)
 
-    def _info(self) -> dict:
+    def _info(self, components) -> dict:
         s, k = self._state, self._k
-        psi = s[3]
-        c, sn = math.cos(psi), math.sin(psi)
-        cur = self._current[k]
-        cx, cy, cz = cur.tolist()
-        ref = self.table.position[k]
-        position = np.array(s[:3])
+        x, y, z, psi = s[0], s[1], s[2], s[3]
+        current = self._current_rows[k]
+        px, py, pz = self.table.position_rows[k]
+        # One array, handed out as slices (one allocation instead of eight; the slices of a
+        # step's info share it, and a new one is made at every step).
+        values = np.array(
+            [
+                x, y, z,
+                px, py, pz,
+                px - x, py - y, pz - z,
+                *ground_velocity_body(self.layout, s, components, current),
+                *self._tau,
+                *current,
+                *self._action,
+            ]
+        )  # fmt: skip
         return {
             "t": k * self.config.dt,
-            "position": position,
-            "reference": ref.copy(),
-            "error": ref - position,
-            # ground velocity nu = nu_r + R^T v_c (same association as observation.to_body)
-            "velocity": np.array(
-                [s[4] + (c * cx + sn * cy), s[5] + (c * cy - sn * cx), s[6] + cz, s[7]]
-            ),
-            "tau": self._tau.copy(),
-            "current": cur.copy(),
-            "command": self._action.copy(),
+            "position": values[0:3],
+            "reference": values[3:6],
+            "error": values[6:9],
+            "velocity": values[9:13],
+            "tau": values[13:17],
+            "current": values[17:20],
+            "command": values[20:24],
             "heading": psi,
         }
 

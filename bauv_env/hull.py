@@ -22,20 +22,19 @@ Every function returns new arrays and never mutates its inputs.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 import scipy.linalg
 
+from .elementwise import ARRAY, SCALAR
 from .params import HullParams, mass_matrix
 
 __all__ = [
     "HullModel",
     "LinearHull",
     "hull_acceleration",
-    "rk4",
     "kinetic_energy",
 ]
 
@@ -52,8 +51,8 @@ class HullModel:
 
     The equations are written once, component by component (:meth:`derivative`), so that the
     same code steps one vehicle on Python floats (fast: no array overhead in ``env.step``) and
-    N vehicles on numpy arrays (the vector env); ``trig`` is :mod:`math` or :mod:`numpy`.
-    Both give the same IEEE operations, hence the same numbers.
+    N vehicles on numpy arrays (the vector env), through :mod:`bauv_env.elementwise`: both give
+    the same IEEE operations, hence the same numbers.
     """
 
     params: HullParams = HullParams()
@@ -69,7 +68,9 @@ class HullModel:
         p = self.params
         Mi = self.M_inv
         # M is block diagonal: surge, heave, and the sway-yaw 2x2 block (MODEL B §1.3).
-        return (
+        # Python floats: numpy scalars would turn the whole one-vehicle step into numpy
+        # scalar arithmetic, several times slower (with the same bits).
+        coefficients = (
             Mi[0, 0],
             Mi[1, 1],
             Mi[1, 3],
@@ -87,6 +88,7 @@ class HullModel:
             -p.X_udot if self.munk else 0.0,
             (p.X_udot - p.Y_vdot) if self.munk else 0.0,
         )
+        return tuple(float(c) for c in coefficients)
 
     @cached_property
     def rhs(self):
@@ -100,13 +102,20 @@ class HullModel:
             self._coefficients
         )
 
+        munk = self.munk
+
         def rhs(psi, u, v, w, r, X, Y, Z, N, cx, cy, cz, cos, sin):
             c, sn = cos(psi), sin(psi)
+            mr, mxgr = m * r, mxg * r  # each used twice: (m r) v is m * r * v, the same bits
             # tau - C_RB(nu_r) nu_r - D(nu_r) nu_r [- C_A(nu_r) nu_r], MODEL B §5
-            fx = X + m * r * v + mxg * r * r - (du + duu * abs(u)) * u - ca_x * v * r
-            fy = Y - m * r * u - dv * v - ca_y * u * r
+            fx = X + mr * v + mxgr * r - (du + duu * abs(u)) * u
+            fy = Y - mr * u - dv * v
             fz = Z - dw * w
-            fn = N - mxg * r * u - dr * r - ca_n * u * v
+            fn = N - mxgr * u - dr * r
+            if munk:  # a branch, not a zero coefficient: 9 fewer operations per call
+                fx = fx - ca_x * v * r
+                fy = fy - ca_y * u * r
+                fn = fn - ca_n * u * v
             return (
                 c * u - sn * v + cx,
                 sn * u + c * v + cy,
@@ -120,12 +129,13 @@ class HullModel:
 
         return rhs
 
-    def derivative(self, s, tau, current, trig=math):
+    def derivative(self, s, tau, current, ops=SCALAR):
         """(eta', nu_r') for s = (x, y, z, psi, u, v, w, r), tau = (X, Y, Z, N), current = NED.
 
-        Components may be floats or equally shaped arrays; returns an 8-tuple.
+        Components may be floats (``ops=SCALAR``) or equally shaped arrays (``ops=ARRAY``);
+        returns an 8-tuple.
         """
-        return self.rhs(*s[3:8], *tau, *current, trig.cos, trig.sin)
+        return self.rhs(*s[3:8], *tau, *current, ops.cos, ops.sin)
 
     def acceleration(self, nu_r: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """nu_r' = M^-1 (tau - C(nu_r) nu_r - D(nu_r) nu_r), batched over leading axes."""
@@ -133,75 +143,45 @@ class HullModel:
         tau = np.asarray(tau, float)
         zero = np.zeros(nu_r.shape[:-1])
         s = (zero, zero, zero, zero, *np.moveaxis(nu_r, -1, 0))
-        d = self.derivative(s, tuple(np.moveaxis(tau, -1, 0)), (zero, zero, zero), trig=np)
+        d = self.derivative(s, tuple(np.moveaxis(tau, -1, 0)), (zero, zero, zero), ops=ARRAY)
         return np.stack(d[4:], axis=-1)
 
-    def step(self, s, tau_sub, current, h, trig=math):
+    def step(self, s, tau_sub, current, h, ops=SCALAR):
         """Advance the 8-component state s over ``len(tau_sub)`` RK4 sub-steps of length h.
 
         ``tau_sub`` is a sequence of 4-component forces, each held during one sub-step (the
         actuator's output); the current (3 components, NED, m/s) is held for the whole control
-        step. Classical RK4, written out because this runs at every env step: the positions do
-        not enter the right-hand side, so only their final update is formed. Returns a list.
+        step. Components are floats (``ops=SCALAR``) or equally shaped arrays (``ops=ARRAY``).
+        Classical RK4, written out because this runs at every env step (a loop over the 8
+        components costs more than the arithmetic): the positions do not enter the right-hand
+        side, so only their final update is formed. Returns a list.
         """
-        rhs, cos, sin = self.rhs, trig.cos, trig.sin
+        rhs, cos, sin = self.rhs, ops.cos, ops.sin
         cx, cy, cz = current
         x, y, z, psi, u, v, w, r = s
         hh, h6 = 0.5 * h, h / 6.0
         for X, Y, Z, N in tau_sub:
-            k1 = rhs(psi, u, v, w, r, X, Y, Z, N, cx, cy, cz, cos, sin)
-            k2 = rhs(
-                psi + hh * k1[3],
-                u + hh * k1[4],
-                v + hh * k1[5],
-                w + hh * k1[6],
-                r + hh * k1[7],
-                X,
-                Y,
-                Z,
-                N,
-                cx,
-                cy,
-                cz,
-                cos,
-                sin,
-            )
-            k3 = rhs(
-                psi + hh * k2[3],
-                u + hh * k2[4],
-                v + hh * k2[5],
-                w + hh * k2[6],
-                r + hh * k2[7],
-                X,
-                Y,
-                Z,
-                N,
-                cx,
-                cy,
-                cz,
-                cos,
-                sin,
-            )
-            k4 = rhs(
-                psi + h * k3[3],
-                u + h * k3[4],
-                v + h * k3[5],
-                w + h * k3[6],
-                r + h * k3[7],
-                X,
-                Y,
-                Z,
-                N,
-                cx,
-                cy,
-                cz,
-                cos,
-                sin,
-            )
-            x, y, z, psi, u, v, w, r = (
-                xi + h6 * (a + 2.0 * b + 2.0 * c + d)
-                for xi, a, b, c, d in zip((x, y, z, psi, u, v, w, r), k1, k2, k3, k4, strict=True)
-            )
+            x1, y1, z1, p1, u1, v1, w1, r1 = rhs(psi, u, v, w, r, X, Y, Z, N, cx, cy, cz, cos, sin)
+            x2, y2, z2, p2, u2, v2, w2, r2 = rhs(
+                psi + hh * p1, u + hh * u1, v + hh * v1, w + hh * w1, r + hh * r1,
+                X, Y, Z, N, cx, cy, cz, cos, sin,
+            )  # fmt: skip
+            x3, y3, z3, p3, u3, v3, w3, r3 = rhs(
+                psi + hh * p2, u + hh * u2, v + hh * v2, w + hh * w2, r + hh * r2,
+                X, Y, Z, N, cx, cy, cz, cos, sin,
+            )  # fmt: skip
+            x4, y4, z4, p4, u4, v4, w4, r4 = rhs(
+                psi + h * p3, u + h * u3, v + h * v3, w + h * w3, r + h * r3,
+                X, Y, Z, N, cx, cy, cz, cos, sin,
+            )  # fmt: skip
+            x = x + h6 * (x1 + 2.0 * x2 + 2.0 * x3 + x4)
+            y = y + h6 * (y1 + 2.0 * y2 + 2.0 * y3 + y4)
+            z = z + h6 * (z1 + 2.0 * z2 + 2.0 * z3 + z4)
+            psi = psi + h6 * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
+            u = u + h6 * (u1 + 2.0 * u2 + 2.0 * u3 + u4)
+            v = v + h6 * (v1 + 2.0 * v2 + 2.0 * v3 + v4)
+            w = w + h6 * (w1 + 2.0 * w2 + 2.0 * w3 + w4)
+            r = r + h6 * (r1 + 2.0 * r2 + 2.0 * r3 + r4)
         return [x, y, z, psi, u, v, w, r]
 
     def step_arrays(self, eta, nu_r, tau_sub, current_ned, h):
@@ -214,32 +194,13 @@ class HullModel:
         tau_sub = np.asarray(tau_sub, float)
         taus = [tuple(np.moveaxis(tau_sub[..., k, :], -1, 0)) for k in range(tau_sub.shape[-2])]
         current = tuple(np.moveaxis(np.asarray(current_ned, float), -1, 0))
-        s = self.step(s, taus, current, h, trig=np)
+        s = self.step(s, taus, current, h, ops=ARRAY)
         return np.stack(s[:4], axis=-1), np.stack(s[4:], axis=-1)
 
 
 def hull_acceleration(hull: HullParams, nu_r, tau, *, munk=False, surge_quadratic=True):
     """Functional form of :meth:`HullModel.acceleration`."""
     return HullModel(hull, munk=munk, surge_quadratic=surge_quadratic).acceleration(nu_r, tau)
-
-
-def rk4(f, x, h: float):
-    """One classical fourth-order Runge-Kutta step of x' = f(x).
-
-    ``x`` is a sequence of components (floats or arrays) and ``f`` returns a sequence of the
-    same length; a new list is returned, nothing is mutated. (Lists of components rather than
-    one array: for a single vehicle this is several times cheaper than numpy on 8 numbers.)
-    """
-    k1 = f(x)
-    hh = 0.5 * h
-    k2 = f([xi + hh * ki for xi, ki in zip(x, k1, strict=True)])
-    k3 = f([xi + hh * ki for xi, ki in zip(x, k2, strict=True)])
-    k4 = f([xi + h * ki for xi, ki in zip(x, k3, strict=True)])
-    h6 = h / 6.0
-    return [
-        xi + h6 * (a + 2.0 * b + 2.0 * c + d)
-        for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
-    ]
 
 
 @dataclass(frozen=True)

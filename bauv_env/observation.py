@@ -19,7 +19,16 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["Field", "ObservationLayout", "make_layout", "observation_components", "to_body"]
+from .elementwise import SCALAR
+
+__all__ = [
+    "Field",
+    "ObservationLayout",
+    "make_layout",
+    "observation_components",
+    "ground_velocity_body",
+    "to_body",
+]
 
 
 @dataclass(frozen=True)
@@ -51,6 +60,14 @@ class ObservationLayout:
     @cached_property
     def names(self) -> tuple[str, ...]:
         return tuple(f.name for f in self.fields)
+
+    @cached_property
+    def has_preview(self) -> bool:
+        return "preview_body" in self.names
+
+    @cached_property
+    def has_current(self) -> bool:
+        return "current_body" in self.names
 
     def get(self, observation: np.ndarray, name: str) -> np.ndarray:
         """The named part of ``observation`` (any leading batch shape)."""
@@ -114,33 +131,51 @@ def observation_components(
     current_ned,
     previous_action,
     *,
-    trig=math,
+    ops=SCALAR,
     psi_ref: float = 0.0,
 ) -> list:
     """The observation as a list of components in layout order.
 
     Written component by component, like the hull, so that one vehicle is assembled from
-    Python floats (``trig=math``) and a batch from arrays of shape (N,) (``trig=numpy``) by the
-    same IEEE operations. ``state`` is the 8-component hull state [x, y, z, psi, u_r, v_r, w_r,
-    r]; ``ref_*`` and ``current_ned`` 3 components each; ``preview_pos`` a sequence of
-    ``n_preview`` such triples (absolute NED positions); ``previous_action`` 4 components.
+    Python floats (``ops=SCALAR``) and a batch from arrays of shape (N,) (``ops=ARRAY``) by the
+    same IEEE operations (:mod:`bauv_env.elementwise`). ``state`` is the 8-component hull
+    state [x, y, z, psi, u_r, v_r, w_r, r]; ``ref_*`` and ``current_ned`` 3 components each;
+    ``preview_pos`` a sequence of ``n_preview`` such triples (absolute NED positions);
+    ``previous_action`` 4 components.
     """
     x, y, z, psi = state[0], state[1], state[2], state[3]
-    c, s = trig.cos(psi), trig.sin(psi)
+    c, s = ops.cos(psi), ops.sin(psi)
 
     def body(vx, vy, vz):
         return [c * vx + s * vy, c * vy - s * vx, vz]
 
-    names = layout.names
     out = body(ref_pos[0] - x, ref_pos[1] - y, ref_pos[2] - z)
     out.append((psi_ref - psi + math.pi) % (2 * math.pi) - math.pi)
-    out.extend(state[4:8])
-    out.extend(body(*ref_vel))
-    out.extend(body(*ref_acc))
-    if "preview_body" in names:
+    out += state[4:8]
+    out += body(*ref_vel)
+    out += body(*ref_acc)
+    if layout.has_preview:
         for p in preview_pos:
-            out.extend(body(p[0] - x, p[1] - y, p[2] - z))
-    if "current_body" in names:
-        out.extend(body(*current_ned))
-    out.extend(previous_action)
+            out += body(p[0] - x, p[1] - y, p[2] - z)
+    if layout.has_current:
+        out += body(*current_ned)
+    out += previous_action
     return out
+
+
+def ground_velocity_body(layout: ObservationLayout, state, components, current_ned, *, ops=SCALAR):
+    """The ground velocity in the body frame with yaw rate, nu = nu_r + R(psi)^T v_c (4 items).
+
+    ``components`` is :func:`observation_components` of the same state: where the observation
+    holds the current in the body frame, R^T v_c is read from it (the same operations, so the
+    same bits, without a second cos and sin: on a batch each costs as much as eight products).
+    """
+    u, v, w, r = state[4], state[5], state[6], state[7]
+    if layout.has_current:
+        i = layout.slices["current_body"].start
+        bx, by, bz = components[i], components[i + 1], components[i + 2]
+    else:
+        cx, cy, cz = current_ned
+        c, s = ops.cos(state[3]), ops.sin(state[3])
+        bx, by, bz = c * cx + s * cy, c * cy - s * cx, cz
+    return [u + bx, v + by, w + bz, r]

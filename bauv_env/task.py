@@ -17,6 +17,7 @@ import numpy as np
 
 from .actuators import ACTUATOR_MODES, make_actuator
 from .currents import check_current_mode, current_series, to_ned
+from .elementwise import SCALAR
 from .hull import HullModel, LinearHull
 from .observation import ObservationLayout, make_layout
 from .params import CaudalFinParams, CurrentParams, DorsalFinParams, HullParams, SimParams
@@ -31,6 +32,8 @@ __all__ = [
     "draw_start",
     "tracking_reward",
     "check_action",
+    "action_components",
+    "mean_over_substeps",
     "START_MODES",
 ]
 
@@ -223,7 +226,10 @@ def make_config(
 class ReferenceTable:
     """The reference tabulated at t_k = k dt, extended in chunks as an episode runs on.
 
-    ``position[k]``, ``velocity[k]``, ``acceleration[k]`` are (3,) arrays in NED.
+    ``position[k]``, ``velocity[k]``, ``acceleration[k]`` are (3,) arrays in NED;
+    ``position_rows[k]`` (and ``velocity_rows``, ``acceleration_rows``) the same as lists of 3
+    Python floats, which the single env reads at every step (indexing a list costs a tenth of
+    indexing an array and converting the row). ``size`` is the number of rows tabulated.
     """
 
     def __init__(self, reference: Reference, dt: float, n_steps: int):
@@ -232,6 +238,7 @@ class ReferenceTable:
         self.position = np.zeros((0, 3))
         self.velocity = np.zeros((0, 3))
         self.acceleration = np.zeros((0, 3))
+        self.size = 0
         self.ensure(n_steps)
 
     def ensure(self, k_max: int) -> None:
@@ -249,6 +256,10 @@ class ReferenceTable:
         self.position = np.concatenate([self.position, pos])
         self.velocity = np.concatenate([self.velocity, vel])
         self.acceleration = np.concatenate([self.acceleration, acc])
+        self.position_rows = self.position.tolist()
+        self.velocity_rows = self.velocity.tolist()
+        self.acceleration_rows = self.acceleration.tolist()
+        self.size = len(self.position)
 
 
 def draw_current(config: TaskConfig, rng: np.random.Generator, n_steps: int) -> np.ndarray:
@@ -287,7 +298,7 @@ def draw_start(
 
 
 def tracking_reward(
-    error, heading_error, action, previous_action, weights: RewardWeights, trig=math
+    error, heading_error, action, previous_action, weights: RewardWeights, ops=SCALAR
 ):
     """The dense training reward, bounded in [-(effort + smoothness), 1].
 
@@ -296,16 +307,53 @@ def tracking_reward(
 
     with e = p_ref - p (m), e_psi the heading error (rad) and a the normalised action. It is for
     training only: agents are scored by :mod:`bauv_env.metrics`, never by this number.
-    Components (3 for e, 4 for a) may be floats (``trig=math``) or arrays (``trig=numpy``).
+    Components (3 for e, 4 for a) may be floats (``ops=SCALAR``) or arrays (``ops=ARRAY``).
     """
     ex, ey, ez = error
-    dist = trig.sqrt(ex * ex + ey * ey + ez * ez)
-    track = trig.exp(-(dist + weights.heading_scale * abs(heading_error)) / weights.error_scale)
+    dist = ops.sqrt(ex * ex + ey * ey + ez * ez)
+    track = ops.exp(-(dist + weights.heading_scale * abs(heading_error)) / weights.error_scale)
     a0, a1, a2, a3 = action
-    d0, d1, d2, d3 = (a - b for a, b in zip(action, previous_action, strict=True))
+    p0, p1, p2, p3 = previous_action
+    d0, d1, d2, d3 = a0 - p0, a1 - p1, a2 - p2, a3 - p3
     effort = (a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3) / 4.0
     jerk = (d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) / 16.0
     return track - weights.effort * effort - weights.smoothness * jerk
+
+
+def mean_over_substeps(tau_sub):
+    """The mean of the sub-step forces (4 components each), summed in sub-step order.
+
+    The delivered force ``info["tau"]``: one sub-step except for the resolved fins. Components
+    may be floats or arrays; the explicit order keeps one vehicle and a batch bitwise equal.
+    """
+    if len(tau_sub) == 1:
+        return tuple(tau_sub[0])
+    total = tuple(tau_sub[0])
+    for tau in tau_sub[1:]:
+        total = tuple(t + f for t, f in zip(total, tau, strict=True))
+    n = len(tau_sub)
+    return tuple(t / n for t in total)
+
+
+def action_components(action) -> list[float]:
+    """One vehicle's action as 4 Python floats clipped to [-1, 1]; raises as :func:`check_action`.
+
+    The same numbers as ``check_action(action).tolist()`` (clipping is exact), at a fifth of
+    its cost for the usual float array of shape (4,).
+    """
+    if type(action) is np.ndarray and action.shape == (4,) and action.dtype.kind == "f":
+        a0, a1, a2, a3 = action.tolist()
+    else:
+        a0, a1, a2, a3 = check_action(action).tolist()
+    # A NaN or an inf makes the sum non-finite; a finite sum can only come from finite parts.
+    if not math.isfinite(a0 + a1 + a2 + a3) and not all(map(math.isfinite, (a0, a1, a2, a3))):
+        raise ValueError(f"action must be finite, got {action!r}")
+    return [
+        -1.0 if a0 < -1.0 else 1.0 if a0 > 1.0 else a0,
+        -1.0 if a1 < -1.0 else 1.0 if a1 > 1.0 else a1,
+        -1.0 if a2 < -1.0 else 1.0 if a2 > 1.0 else a2,
+        -1.0 if a3 < -1.0 else 1.0 if a3 > 1.0 else a3,
+    ]
 
 
 def check_action(action, batch_shape=()) -> np.ndarray:

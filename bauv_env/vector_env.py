@@ -16,8 +16,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .elementwise import ARRAY
 from .env import BAUVEnv
-from .observation import observation_components
+from .observation import ground_velocity_body, observation_components
 from .params import CAPACITIES
 from .task import (
     ReferenceTable,
@@ -25,6 +26,7 @@ from .task import (
     draw_current,
     draw_start,
     make_config,
+    mean_over_substeps,
     tracking_reward,
 )
 
@@ -68,11 +70,27 @@ class BAUVVectorEnv(VectorEnv):
         self.hull, self.linear_hull = cfg.make_hull()
         horizon = self.max_episode_steps + cfg.n_preview * cfg.preview_steps
         self.table = ReferenceTable(cfg.reference, cfg.dt, horizon)
-        self._table_t = np.ascontiguousarray(self.table.position.T)  # (3, horizon + 1)
         self._horizon = horizon
         n = self.num_envs
+        # Component-major tables read with np.take (several times cheaper than fancy
+        # indexing). The reference on the control grid, one row per observed component: column
+        # k holds p_ref, v_ref, a_ref at t_k and p_ref at each preview time t_k + j T_p.
+        tab = self.table
+        preview = [
+            tab.position[j * cfg.preview_steps : j * cfg.preview_steps + self.max_episode_steps + 1]
+            for j in range(1, cfg.n_preview + 1)
+        ]
+        rows = self.max_episode_steps + 1
+        self._reference_t = np.ascontiguousarray(
+            np.concatenate(
+                [tab.position[:rows], tab.velocity[:rows], tab.acceleration[:rows], *preview],
+                axis=1,
+            ).T
+        )  # (9 + 3 n_preview, max_episode_steps + 1)
+        # Every sub-env's current: sub-env i's step k at column i * (horizon + 1) + k.
+        self._current_t = np.zeros((3, n * (horizon + 1)))
+        self._current_base = np.arange(n) * (horizon + 1)
         self._rngs = [seeding.np_random()[0] for _ in range(n)]
-        self._current = np.zeros((n, horizon + 1, 3))
         self._x = np.zeros((8, n))  # [x, y, z, psi, u_r, v_r, w_r, r] x N, component-major
         self._k = np.zeros(n, dtype=np.int64)
         self._action = np.zeros((n, 4))
@@ -113,40 +131,56 @@ class BAUVVectorEnv(VectorEnv):
         else:
             self._needs_reset[mask] = False
         self._started = True
-        return self._observation(), self._info()
+        signals = self._gather(self._k)
+        components = self._observation_components(signals)
+        return self._pack(components), self._info(signals, components)
 
     def _reset_one(self, i, seed, offset):
         if seed is not None:
             self._rngs[i] = seeding.np_random(seed)[0]
         rng = self._rngs[i]
-        self._current[i] = draw_current(self.config, rng, self._horizon)
+        current = draw_current(self.config, rng, self._horizon)
+        start = self._current_base[i]
+        self._current_t[:, start : start + self._horizon + 1] = current.T
         eta, velocity_ground = draw_start(self.config, rng, self.table, offset)
-        self._x[:, i] = BAUVEnv._initial_state(eta, velocity_ground, self._current[i, 0])
+        self._x[:, i] = BAUVEnv._initial_state(eta, velocity_ground, current[0])
         self._k[i] = 0
         self._action[i] = 0.0
         self._tau[i] = 0.0
         self._actuator_state[i] = self.actuator.initial_state()
 
+    def _gather(self, k):
+        """The exogenous signals at each sub-env's step k: (reference rows (9 + 3 n_preview,
+        N) as in ``_reference_t``, current (3, N) NED). Kept in ``_signals`` for the next step's
+        hull, which needs the current at the same k."""
+        self._signals = (
+            np.take(self._reference_t, k, axis=1),
+            np.take(self._current_t, self._current_base + k, axis=1),
+        )
+        return self._signals
+
     def step(self, actions):
+        # The single env's equations on arrays of shape (N,) (bauv_env.elementwise).
         if not self._started:
             raise RuntimeError("call reset() before step()")
         n, cfg = self.num_envs, self.config
         a = check_action(actions, (n,))
-        previous = self._action.copy()
-        resetting = self._needs_reset.copy()
+        resetting = self._needs_reset
+        any_resetting = resetting.any()
+        previous = self._action.copy() if any_resetting else self._action
 
         state, tau_sub = self.actuator.step_trusted(self._actuator_state, a, self._x[4])
         n_sub = tau_sub.shape[1]
-        tau_mean = tau_sub[:, 0] if n_sub == 1 else tau_sub.sum(axis=1) / n_sub
-        # component-major (contiguous rows) for the component-wise hull equations
-        current = np.ascontiguousarray(self._current[np.arange(n), self._k].T)
+        # component-major (contiguous rows) for the component-wise equations
+        taus = np.ascontiguousarray(tau_sub.transpose(1, 2, 0))  # (n_sub, 4, N)
+        tau_mean = np.stack(mean_over_substeps(taus), axis=1)
+        current = self._signals[1]  # at the present k (gathered at the end of the last step)
         if self.linear_hull is not None:
             eta, nu = self.linear_hull.step(self._x[:4].T, self._x[4:].T, tau_mean, current.T)
             x = np.concatenate([eta, nu], axis=1).T
         else:
-            taus = np.ascontiguousarray(tau_sub.transpose(1, 2, 0))  # (n_sub, 4, N)
-            x = np.array(self.hull.step(list(self._x), taus, current, cfg.dt / n_sub, trig=np))
-        if resetting.any():
+            x = np.array(self.hull.step(list(self._x), taus, current, cfg.dt / n_sub, ops=ARRAY))
+        if any_resetting:
             active = ~resetting
             self._x[:, active] = x[:, active]
             self._actuator_state[active] = state[active]
@@ -154,76 +188,69 @@ class BAUVVectorEnv(VectorEnv):
             self._action[active] = a[active]
             self._k[active] += 1
         else:
-            active = np.ones(n, dtype=bool)
+            active = True
             self._x, self._actuator_state, self._tau, self._action = x, state, tau_mean, a
-            self._k += 1
+            self._k = self._k + 1
 
-        components = self._observation_components()
-        obs = np.stack(components, axis=-1).astype(np.float32)
-        ref = self._table_t[:, self._k]
-        error = [ref[i] - self._x[i] for i in range(3)]
+        signals = self._gather(self._k)
+        components = self._observation_components(signals)
+        obs = self._pack(components)
+        ref = signals[0]  # rows 0-2: the reference position
+        error = [ref[0] - self._x[0], ref[1] - self._x[1], ref[2] - self._x[2]]
         distance = np.sqrt(error[0] * error[0] + error[1] * error[1] + error[2] * error[2])
         finite = np.isfinite(self._x).all(axis=0)
         terminated = (~finite | (distance > cfg.max_error)) & active
         truncated = (self._k >= self.max_episode_steps) & active & ~terminated
         reward = tracking_reward(
-            error, components[3], list(a.T), list(previous.T), cfg.reward, trig=np
+            error, components[3], list(a.T), list(previous.T), cfg.reward, ops=ARRAY
         )
         reward = np.where(finite, reward, -1.0)
 
-        if resetting.any():
+        if any_resetting:
             for i in np.flatnonzero(resetting):
                 self._reset_one(i, None, None)
-            obs = self._observation()
+            signals = self._gather(self._k)
+            components = self._observation_components(signals)
+            obs = self._pack(components)
             reward[resetting] = 0.0
         self._needs_reset = terminated | truncated
-        return obs, reward, terminated, truncated, self._info()
+        return obs, reward, terminated, truncated, self._info(signals, components)
 
-    def _observation_components(self) -> list:
-        cfg, k = self.config, self._k
-        n = self.num_envs
-        preview = [self._table_t[:, k + j * cfg.preview_steps] for j in range(1, cfg.n_preview + 1)]
+    def _observation_components(self, signals) -> list:
+        ref, current = signals
+        preview = [ref[3 * j : 3 * j + 3] for j in range(3, 3 + self.config.n_preview)]
         return observation_components(
-            self.layout,
-            list(self._x),
-            self._table_t[:, k],
-            self.table.velocity[k].T,
-            self.table.acceleration[k].T,
-            preview,
-            self._current[np.arange(n), k].T,
-            list(self._action.T),
-            trig=np,
-        )
+            self.layout, list(self._x), ref[0:3], ref[3:6], ref[6:9], preview, current,
+            list(self._action.T), ops=ARRAY,
+        )  # fmt: skip
+
+    @staticmethod
+    def _pack(components) -> np.ndarray:
+        # (layout size, N) in float32, then one transposing copy: cheaper than np.stack.
+        return np.array(components, dtype=np.float32).T.copy()
 
     def _observation(self):
-        return np.stack(self._observation_components(), axis=-1).astype(np.float32)
+        return self._pack(self._observation_components(self._gather(self._k)))
 
-    def _info(self):
-        k, n = self._k, self.num_envs
-        position = self._x[:3].T.copy()
-        reference = self.table.position[k]
-        current = self._current[np.arange(n), k]
-        psi = self._x[3]
-        c, sn = np.cos(psi), np.sin(psi)
-        cx, cy, cz = current.T
-        # ground velocity nu = nu_r + R^T v_c, as the single env computes it
-        velocity = np.stack(
-            [
-                self._x[4] + (c * cx + sn * cy),
-                self._x[5] + (c * cy - sn * cx),
-                self._x[6] + cz,
-                self._x[7],
-            ],
-            axis=1,
-        )
+    def _info(self, signals=None, components=None):
+        if signals is None:
+            signals = self._gather(self._k)
+        if components is None:
+            components = self._observation_components(signals)
+        ref, current = signals
+        pos = ref[0:3]
+        x = self._x
+        velocity = ground_velocity_body(self.layout, list(x), components, current, ops=ARRAY)
+        position = x[:3].T.copy()
+        reference = pos.T.copy()
         return {
-            "t": k * self.config.dt,
+            "t": self._k * self.config.dt,
             "position": position,
             "reference": reference,
             "error": reference - position,
-            "velocity": velocity,
+            "velocity": np.stack(velocity, axis=1),
             "tau": self._tau.copy(),
-            "current": current,
+            "current": current.T.copy(),
             "command": self._action.copy(),
-            "heading": psi.copy(),
+            "heading": x[3].copy(),
         }

@@ -1,9 +1,12 @@
 """`make bench`: the cost of the plant, the actuators, the envs and PPO training.
 
 Every figure is printed as steps per second and as a ratio to gymnasium's Pendulum-v1 stepped
-in the same process just before, since this shared machine's speed varies by 2x from minute to
-minute. Actions are pre-sampled (Box.sample() costs ~18 us, more than a step). Each figure is
-the best of ``--repeats`` runs. One BLAS thread (set by the Makefile; see README).
+in the same process just before (the single envs: alternately with it), since this shared
+machine's speed varies by 2x from minute to minute. Actions are pre-sampled (Box.sample()
+costs ~18 us, more than a step). Each figure is the best of ``--repeats`` runs (the single
+envs: of twice as many). One BLAS thread (set by the Makefile; see README). The last lines
+compare the envs with the targets of the envs issue, and bound what a numpy vector env can
+reach here: its equations' ufunc calls times their measured cost.
 """
 
 from __future__ import annotations
@@ -33,7 +36,8 @@ def best_rate(fn, n, repeats):
     return best
 
 
-def env_rate(make, n_steps, repeats, seed=0):
+def env_runner(make, n_steps, seed=0):
+    """A function that steps a fresh episode of ``make()`` n_steps times (resetting as needed)."""
     env = make()
     actions = np.random.default_rng(seed).uniform(-1, 1, (n_steps,) + env.action_space.shape)
     actions = actions.astype(np.float32)
@@ -45,11 +49,26 @@ def env_rate(make, n_steps, repeats, seed=0):
             if terminated or truncated:
                 env.reset()
 
-    return best_rate(run, n_steps, repeats)
+    return run
+
+
+def env_rate(make, n_steps, repeats, seed=0):
+    return best_rate(env_runner(make, n_steps, seed), n_steps, repeats)
 
 
 def pendulum_rate(n_steps, repeats):
     return env_rate(lambda: gym.make("Pendulum-v1"), n_steps, repeats)
+
+
+def paired_rates(make, n_steps, repeats):
+    """(Pendulum-v1 rate, rate of ``make()``), timed alternately, best of ``repeats`` each:
+    both see the same moments of this shared machine, so their ratio is steadier."""
+    runs = [env_runner(lambda: gym.make("Pendulum-v1"), n_steps), env_runner(make, n_steps)]
+    best = [0.0, 0.0]
+    for _ in range(repeats):
+        for i, run in enumerate(runs):
+            best[i] = max(best[i], best_rate(run, n_steps, 1))
+    return best
 
 
 def plant_rate(n_steps, repeats):
@@ -66,16 +85,24 @@ def plant_rate(n_steps, repeats):
     return best_rate(run, n_steps, repeats)
 
 
-def actuator_rate(mode, n_steps, repeats):
+def actuator_rate(mode, n_steps, repeats, floats=True):
+    """One vehicle's actuator: on Python floats (``step_components``, the single env's path)
+    or on arrays through the validating public ``step``."""
     act = make_actuator(mode, dt=0.05, substeps=make_config(actuator=mode).substeps)
     cmd = np.random.default_rng(0).uniform(-1, 1, (n_steps, 4))
+    cmd_lists = cmd.tolist()
 
-    def run():
+    def run_floats():
+        s = act.initial_state().tolist()
+        for c in cmd_lists:
+            s, _ = act.step_components(s, c, 0.5)
+
+    def run_arrays():
         s = act.initial_state()
         for c in cmd:
             s, _ = act.step(s, c, 0.5)
 
-    return best_rate(run, n_steps, repeats)
+    return best_rate(run_floats if floats else run_arrays, n_steps, repeats)
 
 
 def vector_rate(num_envs, n_steps, repeats):
@@ -91,6 +118,61 @@ def vector_rate(num_envs, n_steps, repeats):
             venv.step(a)
 
     return best_rate(run, n_steps * num_envs, repeats)
+
+
+class _CountingArray(np.ndarray):
+    """An ndarray that counts the ufunc calls made on it (and on what it produces)."""
+
+    calls: dict = {}
+
+    def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
+        name = ufunc.__name__
+        _CountingArray.calls[name] = _CountingArray.calls.get(name, 0) + 1
+        plain = [x.view(np.ndarray) if isinstance(x, _CountingArray) else x for x in inputs]
+        out = getattr(ufunc, method)(*plain, **kwargs)
+        if isinstance(out, tuple):
+            return tuple(o.view(_CountingArray) for o in out)
+        return out.view(_CountingArray) if isinstance(out, np.ndarray) else out
+
+
+def numpy_floor(num_envs, repeats):
+    """The least a numpy step of the vector env can cost: its equations' ufunc calls (hull
+    RK4, fins, observation, reward: counted on arrays of shape (N,)) times the measured cost
+    of one call at this N, with cos and sin at their own cost. Gathers, stacking and the
+    float32 observation come on top. Returns (calls, trig calls, seconds per step)."""
+    from bauv_env.elementwise import ARRAY
+    from bauv_env.task import tracking_reward
+
+    venv = gym.make_vec(
+        "BAUV-Lemniscate-v0", num_envs=num_envs, vectorization_mode="vector_entry_point"
+    ).unwrapped
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+
+    def counted(shape=(num_envs,)):
+        return rng.uniform(-1, 1, shape).view(_CountingArray)
+
+    _CountingArray.calls = {}
+    x = [counted() for _ in range(8)]
+    act = venv.actuator
+    act.step_trusted(counted((num_envs, 4)), counted((num_envs, 4)), counted())
+    venv.hull.step(x, [[counted() for _ in range(4)]], [counted() for _ in range(3)], 0.05, ARRAY)
+    from bauv_env.observation import observation_components
+
+    cfg = venv.config
+    obs = observation_components(
+        venv.layout, x, *[[counted() for _ in range(3)] for _ in range(3)],
+        [[counted() for _ in range(3)] for _ in range(cfg.n_preview)],
+        [counted() for _ in range(3)], [counted() for _ in range(4)], ops=ARRAY,
+    )  # fmt: skip
+    tracking_reward(obs[:3], obs[3], x[:4], x[4:], cfg.reward, ops=ARRAY)
+    calls = dict(_CountingArray.calls)
+    n_trig = calls.get("cos", 0) + calls.get("sin", 0)
+    n_all = sum(calls.values())
+    a, b = rng.uniform(-1, 1, num_envs), rng.uniform(-1, 1, num_envs)
+    per_call = 1.0 / best_rate(lambda: [a * b for _ in range(200)], 200, repeats)
+    per_trig = 1.0 / best_rate(lambda: [np.cos(a) for _ in range(50)], 50, repeats)
+    return n_all, n_trig, (n_all - n_trig) * per_call + n_trig * per_trig
 
 
 def main(argv=None):
@@ -115,19 +197,40 @@ def main(argv=None):
     report("plant: hull RK4 step (floats)", plant_rate(n, reps), pend)
     for mode in ACTUATOR_MODES:
         steps = n if mode != "fins-resolved" else max(200, n // 10)
-        report(f"actuator {mode!r} step (one vehicle)", actuator_rate(mode, steps, reps), pend)
-    pend = pendulum_rate(n, reps)
+        report(f"actuator {mode!r} (one vehicle, floats)", actuator_rate(mode, steps, reps), pend)
+    rate = actuator_rate("fins", n, reps, floats=False)
+    report("actuator 'fins' step() (arrays, validated)", rate, pend)
+    single = {}
     for mode in ACTUATOR_MODES:
         steps = n if mode != "fins-resolved" else max(200, n // 10)
-        rate = env_rate(
-            lambda mode=mode: gym.make("BAUV-Lemniscate-v0", actuator=mode), steps, reps
+        pend, rate = paired_rates(
+            lambda mode=mode: gym.make("BAUV-Lemniscate-v0", actuator=mode), steps, 2 * reps
         )
+        single[mode] = rate / pend
         report(f"gym.make BAUV-Lemniscate-v0, {mode}", rate, pend)
+    vector = {}
     for size in args.vector_sizes:
         steps = max(5, min(2000, 200_000 // size))
         pend = pendulum_rate(n, reps)
-        report(
-            f"vector env N={size} (fins)", vector_rate(size, steps, reps), pend, unit="env-steps/s"
+        vector[size] = vector_rate(size, steps, reps)
+        report(f"vector env N={size} (fins)", vector[size], pend, unit="env-steps/s")
+    size = max(args.vector_sizes)
+    n_all, n_trig, floor = numpy_floor(size, reps)
+    print(
+        f"numpy floor at N={size}: {n_all} ufunc calls per step ({n_trig} cos/sin) "
+        f"x their measured cost = {floor * 1e3:.2f} ms/step, "
+        f"at most {size / floor / 1e6:.2f} M env-steps/s"
+    )
+    # The targets of the envs issue (#4).
+    met = {True: "met", False: "NOT met"}
+    print(
+        f"target: default single env >= 0.5 x Pendulum-v1: {single['fins']:.2f} "
+        f"({met[single['fins'] >= 0.5]})"
+    )
+    if 4096 in vector:
+        print(
+            f"target: vector env >= 5 M env-steps/s at N=4096: {vector[4096] / 1e6:.2f} M "
+            f"({met[vector[4096] >= 5e6]}; the numpy floor above bounds it)"
         )
     if not args.no_ppo:
         try:

@@ -393,3 +393,31 @@ def test_custom_capacities_and_fins():
     _, slow_tau = _run(slow, [np.ones(4)] * 4, [np.array(1.0)] * 4)
     assert slow_tau[-1, 0] < fast_tau[-1, 0]
     np.testing.assert_array_equal(slow_tau[:, 1:], fast_tau[:, 1:])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    commands=_cmd,
+    speeds=_speed,
+    reverse=st.sampled_from([1.0, 0.4, 0.0]),
+    mode=st.sampled_from(ACTUATOR_MODES),
+    substeps=st.sampled_from([1, 3]),
+)
+def test_one_vehicle_on_floats_matches_the_arrays_bit_for_bit(
+    commands, speeds, reverse, mode, substeps
+):
+    # step_components (the single env's path) and a batch of three copies (the vector env's)
+    # must give the same numbers, not merely close ones.
+    act = make_actuator(
+        mode, dt=DT, substeps=substeps, caudal=CaudalFinParams(reverse_thrust_ratio=reverse)
+    )
+    floats = act.initial_state().tolist()
+    batch = act.initial_state((3,))
+    for c, u in zip(commands[:4] if mode == "fins-resolved" else commands, speeds, strict=False):
+        c = np.clip(c, -1.0, 1.0)
+        floats, tau_floats = act.step_components(floats, c.tolist(), u)
+        batch, tau_batch = act.step_trusted(batch, np.tile(c, (3, 1)), np.full(3, u))
+        assert all(type(v) is float for v in floats)
+        for i in range(3):
+            assert batch[i].tolist() == floats
+            assert tau_batch[i].tolist() == [list(t) for t in tau_floats]

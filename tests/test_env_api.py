@@ -11,6 +11,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import bauv_env
 from bauv_env.env import BAUVEnv
+from bauv_env.params import CaudalFinParams
+from bauv_env.task import action_components, check_action
 from bauv_env.vector_env import BAUVVectorEnv
 
 IDS = list(bauv_env.ENV_IDS)
@@ -97,13 +99,8 @@ def test_reset_reuses_env_and_reseeds():
     assert_same(a, b)
 
 
-@pytest.mark.parametrize("actuator", MODES)
-@pytest.mark.parametrize("env_id", ["BAUV-LemniscateCurrent-v0", "BAUV-HelixCurrent-v0"])
-def test_vector_env_agrees_with_single_envs(env_id, actuator):
-    n, steps = 3, 60
-    venv = gym.make_vec(
-        env_id, num_envs=n, vectorization_mode="vector_entry_point", actuator=actuator
-    )
+def _vector_matches_single(env_id, n=3, steps=60, **kwargs):
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     assert isinstance(venv.unwrapped, BAUVVectorEnv)
     rng = np.random.default_rng(5)
     actions = rng.uniform(-1, 1, (steps, n, 4)).astype(np.float32)
@@ -114,14 +111,33 @@ def test_vector_env_agrees_with_single_envs(env_id, actuator):
         hist.append((obs_v, r_v, info_v))
     for i in range(n):
         single = run_episode(
-            gym.make(env_id, actuator=actuator), seed=10 + i, steps=steps, actions=actions[:, i]
+            gym.make(env_id, **kwargs), seed=10 + i, steps=steps, actions=actions[:, i]
         )
         for k, (obs, r, info) in enumerate(single):
             np.testing.assert_array_equal(hist[k][0][i], obs)
             if k:
                 assert hist[k][1][i] == r
-            for key in ("position", "velocity", "tau", "current", "error"):
+            for key in ("position", "reference", "velocity", "tau", "current", "error"):
                 np.testing.assert_array_equal(hist[k][2][key][i], info[key])
+            assert hist[k][2]["heading"][i] == info["heading"]
+
+
+@pytest.mark.parametrize("actuator", MODES)
+@pytest.mark.parametrize("env_id", ["BAUV-LemniscateCurrent-v0", "BAUV-HelixCurrent-v0"])
+def test_vector_env_agrees_with_single_envs(env_id, actuator):
+    _vector_matches_single(env_id, actuator=actuator)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"observe_current": False},  # the ground velocity computed without the observed current
+        {"munk": True, "n_preview": 0},  # the added-mass Coriolis terms; no preview
+        {"caudal": CaudalFinParams(reverse_thrust_ratio=0.4), "n_preview": 1},
+    ],
+)
+def test_vector_env_agrees_with_single_envs_across_options(kwargs):
+    _vector_matches_single("BAUV-LemniscateCurrent-v0", steps=40, **kwargs)
 
 
 def test_vector_env_truncates_and_autoresets():
@@ -156,6 +172,25 @@ class TestBadInput:
         # out-of-range actions are clipped, and the clipped command is what info reports
         _, _, _, _, info = env.step(np.array([5.0, -3.0, 0.5, 1.0]))
         np.testing.assert_array_equal(info["command"], [1.0, -1.0, 0.5, 1.0])
+
+    @pytest.mark.parametrize(
+        "action",
+        [
+            np.array([5.0, -3.0, 0.5, -0.0], np.float32),
+            np.array([0.25, -1.0, 1.0, 0.1]),
+            [2, 0, -1, 1],
+            (0.3, 0.2, 0.1, 1e300),
+            np.array([1, -7, 0, 3], dtype=np.int64),
+        ],
+    )
+    def test_the_single_env_reads_actions_as_check_action_does(self, action):
+        # The single env's float path gives exactly the vector env's numpy clipping.
+        assert action_components(action) == check_action(action).tolist()
+
+    def test_action_components_rejects_what_check_action_rejects(self):
+        for bad in (np.array([0, np.nan, 0, 0], np.float32), [0, 0, 0, -np.inf], np.zeros(5)):
+            with pytest.raises(ValueError, match="action must"):
+                action_components(bad)
 
     @pytest.mark.parametrize(
         ("kwargs", "error", "match"),

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from bauv_env.hull import HullModel, LinearHull, kinetic_energy, rk4
+from bauv_env.hull import HullModel, LinearHull, kinetic_energy
 from bauv_env.params import HullParams, mass_matrix
 
 HULL = HullParams()
@@ -37,6 +37,19 @@ def test_mass_matrix_matches_model_md():
     expected = [[401.81, 0, 0, 0], [0, 555.62, 0, 24], [0, 0, 555.62, 0], [0, 24, 0, 126.35]]
     np.testing.assert_allclose(M, expected, atol=1e-9)
     assert np.linalg.det(M[np.ix_([1, 3], [1, 3])]) == pytest.approx(69626.59, abs=0.01)
+
+
+def rk4(f, x, h: float):
+    """One classical RK4 step of x' = f(x) on a tuple of components: the reference
+    integrator of the tests, independent of the plant's written-out one."""
+    k1 = f(x)
+    k2 = f([xi + 0.5 * h * ki for xi, ki in zip(x, k1, strict=True)])
+    k3 = f([xi + 0.5 * h * ki for xi, ki in zip(x, k2, strict=True)])
+    k4 = f([xi + h * ki for xi, ki in zip(x, k3, strict=True)])
+    return tuple(
+        xi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+        for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
+    )
 
 
 def test_rk4_is_fourth_order_on_exponential_decay():
