@@ -139,7 +139,8 @@ def numpy_floor(num_envs, repeats):
     """The least a numpy step of the vector env can cost: its equations' ufunc calls (hull
     RK4, fins, observation, reward: counted on arrays of shape (N,)) times the measured cost
     of one call at this N, with cos and sin at their own cost. Gathers, stacking and the
-    float32 observation come on top. Returns (calls, trig calls, seconds per step)."""
+    float32 observation come on top. Returns (calls, trig calls, seconds per step, seconds per
+    call, seconds per cos)."""
     from bauv_env.elementwise import ARRAY
     from bauv_env.task import tracking_reward
 
@@ -170,9 +171,19 @@ def numpy_floor(num_envs, repeats):
     n_trig = calls.get("cos", 0) + calls.get("sin", 0)
     n_all = sum(calls.values())
     a, b = rng.uniform(-1, 1, num_envs), rng.uniform(-1, 1, num_envs)
-    per_call = 1.0 / best_rate(lambda: [a * b for _ in range(200)], 200, repeats)
-    per_trig = 1.0 / best_rate(lambda: [np.cos(a) for _ in range(50)], 50, repeats)
-    return n_all, n_trig, (n_all - n_trig) * per_call + n_trig * per_trig
+
+    def products():
+        for _ in range(200):
+            a * b  # each result is freed at once, as in the env's expressions
+
+    def cosines():
+        for _ in range(50):
+            np.cos(a)
+
+    per_call = 1.0 / best_rate(products, 200, repeats)
+    per_trig = 1.0 / best_rate(cosines, 50, repeats)
+    floor = (n_all - n_trig) * per_call + n_trig * per_trig
+    return n_all, n_trig, floor, per_call, per_trig
 
 
 def main(argv=None):
@@ -188,11 +199,11 @@ def main(argv=None):
 
     def report(label, rate, ref, unit="steps/s"):
         rows.append((label, rate, rate / ref))
-        print(f"{label:<44} {rate:>12,.0f} {unit:<14} {rate / ref:>7.3f} x Pendulum-v1")
+        print(f"{label:<46} {rate:>12,.0f} {unit:<14} {rate / ref:>7.3f} x Pendulum-v1")
 
     pend = pendulum_rate(n, reps)
     print(
-        f"{'gymnasium Pendulum-v1 (gym.make)':<44} {pend:>12,.0f} steps/s        1.000 (reference)"
+        f"{'gymnasium Pendulum-v1 (gym.make)':<46} {pend:>12,.0f} steps/s        1.000 (reference)"
     )
     report("plant: hull RK4 step (floats)", plant_rate(n, reps), pend)
     for mode in ACTUATOR_MODES:
@@ -215,11 +226,11 @@ def main(argv=None):
         vector[size] = vector_rate(size, steps, reps)
         report(f"vector env N={size} (fins)", vector[size], pend, unit="env-steps/s")
     size = max(args.vector_sizes)
-    n_all, n_trig, floor = numpy_floor(size, reps)
+    n_all, n_trig, floor, per_call, per_trig = numpy_floor(size, reps)
     print(
-        f"numpy floor at N={size}: {n_all} ufunc calls per step ({n_trig} cos/sin) "
-        f"x their measured cost = {floor * 1e3:.2f} ms/step, "
-        f"at most {size / floor / 1e6:.2f} M env-steps/s"
+        f"numpy floor at N={size}: {n_all} ufunc calls per step ({n_trig} cos/sin) x their "
+        f"measured cost ({per_call * 1e6:.1f} us a product, {per_trig * 1e6:.1f} us a cos) = "
+        f"{floor * 1e3:.2f} ms/step, at most {size / floor / 1e6:.2f} M env-steps/s"
     )
     # The targets of the envs issue (#4).
     met = {True: "met", False: "NOT met"}
