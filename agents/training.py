@@ -255,7 +255,8 @@ class BAUVBatchVecEnv:
     one in ``info["terminal_observation"]``): this adapter resets a finished sub-env at once,
     through ``reset(options={"reset_mask": ...})`` (the same draws, from the same per-env RNG,
     as a single ``BAUVEnv.reset()``), so that sub-env i follows the episodes of a single env seeded
-    ``seed + i`` (``tests/test_ppo.py`` checks this against DummyVecEnv).
+    ``seed + i`` (``tests/test_ppo.py`` checks this against DummyVecEnv) as long as episodes end
+    on a repeat boundary, as the defaults' time limits do (see ``action_repeat``).
 
     Parameters
     ----------

@@ -42,6 +42,7 @@ def gauss_markov(
     *,
     lower: float = -math.inf,
     upper: float = math.inf,
+    x0: float | None = None,
 ) -> np.ndarray:
     """A first-order Gauss-Markov series x_0..x_n, exactly discretised and clipped.
 
@@ -50,14 +51,19 @@ def gauss_markov(
     x_{k+1} = mean + phi (x_k - mean) + std sqrt(1 - phi^2) n_k, phi = exp(-mu dt), n_k ~ N(0, 1):
     its statistics do not depend on dt. x_0 is drawn from the stationary law, so the series is
     stationary from the start; each x_k is clipped to [lower, upper] (the clipped value is the
-    state that evolves, which keeps the current bounded).
+    state that evolves, which keeps the current bounded). ``x0`` given continues a series from
+    its last value instead (x_0 = x0, and only the n steps' noise is drawn).
     """
     if not (isinstance(n_steps, (int, np.integer)) and n_steps >= 0):
         raise ValueError(f"n_steps must be an int >= 0, got {n_steps!r}")
     phi = math.exp(-mu * dt)
-    noise = rng.standard_normal(n_steps + 1)
     x = np.empty(n_steps + 1)
-    x[0] = min(max(mean + std * noise[0], lower), upper)
+    if x0 is None:
+        noise = rng.standard_normal(n_steps + 1)
+        x[0] = min(max(mean + std * noise[0], lower), upper)
+    else:
+        noise = np.concatenate([[0.0], rng.standard_normal(n_steps)])
+        x[0] = x0
     scale = std * math.sqrt(1.0 - phi * phi)
     for k in range(n_steps):
         x[k + 1] = min(max(mean + phi * (x[k] - mean) + scale * noise[k + 1], lower), upper)
@@ -65,7 +71,12 @@ def gauss_markov(
 
 
 def current_series(
-    mode: str, params: CurrentParams, dt: float, n_steps: int, rng: np.random.Generator
+    mode: str,
+    params: CurrentParams,
+    dt: float,
+    n_steps: int,
+    rng: np.random.Generator,
+    start: tuple[float, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Current speed V_c (m/s) and direction beta_c (rad, NED) at t_k = k dt, k = 0..n_steps.
 
@@ -73,6 +84,8 @@ def current_series(
     ``gauss-markov``: V_c a Gauss-Markov process around ``params.speed`` clipped to
     [0, ``params.speed_max``]; beta_c a Gauss-Markov process around ``params.direction`` when
     ``params.direction_std`` > 0, else constant. Only the gauss-markov mode draws from ``rng``.
+    ``start`` = (V_c, beta_c) of a previous series' last sample continues that series (it is
+    then sample 0 of this one).
     """
     check_current_mode(mode)
     n = n_steps + 1
@@ -80,12 +93,27 @@ def current_series(
         return np.zeros(n), np.full(n, params.direction)
     if mode == "constant":
         return np.full(n, params.speed), np.full(n, params.direction)
+    speed0, direction0 = (None, None) if start is None else start
     speed = gauss_markov(
-        params.speed, params.std, params.mu, dt, n_steps, rng, lower=0.0, upper=params.speed_max
+        params.speed,
+        params.std,
+        params.mu,
+        dt,
+        n_steps,
+        rng,
+        lower=0.0,
+        upper=params.speed_max,
+        x0=speed0,
     )
     if params.direction_std > 0:
         direction = gauss_markov(
-            params.direction, params.direction_std, params.direction_mu, dt, n_steps, rng
+            params.direction,
+            params.direction_std,
+            params.direction_mu,
+            dt,
+            n_steps,
+            rng,
+            x0=direction0,
         )
     else:
         direction = np.full(n, params.direction)

@@ -12,7 +12,8 @@ single vehicle go through the same IEEE-754 operations and produce the same bits
 * exp: ``math.exp`` and ``np.exp`` differ in the last bit, so both namespaces use numpy's.
 
 ``where(condition, a, b)`` is ``a if condition else b`` on floats and ``np.where`` on arrays;
-``clip(x, low, high)`` is max(low, min(x, high)) for low <= high (exact in both).
+``clip(x, low, high)`` is minimum(maximum(x, low), high). On floats, minimum and maximum
+follow numpy's rules for NaN and for ties (the sign of a zero), not the builtins'.
 """
 
 from __future__ import annotations
@@ -30,18 +31,21 @@ def _where(condition, a, b):
     return a if condition else b
 
 
-# The builtins min and max cost ~10x a comparison (argument parsing); NaN in ``a`` propagates,
-# as in numpy, and the states these see are finite (a non-finite state ends the episode).
+# numpy's minimum and maximum, on floats: NaN in either argument propagates, and a tie
+# returns the second argument (which decides the sign of a zero: np.maximum(0.0, -0.0) is
+# -0.0). The builtins min and max differ in both and cost ~10x a comparison.
 def _minimum(a, b):
-    return b if b < a else a
+    return a if a < b or a != a else b
 
 
 def _maximum(a, b):
-    return b if b > a else a
+    return a if a > b or a != a else b
 
 
 def _clip(x, low, high):
-    return low if x < low else high if x > high else x
+    # = _minimum(_maximum(x, low), high), in one call
+    m = x if x > low or x != x else low
+    return m if m < high or m != m else high
 
 
 def _clip_array(x, low, high):

@@ -16,6 +16,7 @@ from .task import (
     action_components,
     draw_current,
     draw_start,
+    extend_current,
     make_config,
     mean_over_substeps,
     tracking_reward,
@@ -126,14 +127,11 @@ class BAUVEnv(gym.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float32)
         self.actuator = cfg.make_actuator()
         self.hull, self.linear_hull = cfg.make_hull()
-        self.table = ReferenceTable(cfg.reference, cfg.dt, self._horizon_steps())
+        self.table = ReferenceTable(cfg.reference, cfg.dt, cfg.horizon_steps)
         self._renderer = None
         self._state = None
 
     # -- episode ------------------------------------------------------------------------------
-
-    def _horizon_steps(self) -> int:
-        return self.config.episode_steps + self.config.n_preview * self.config.preview_steps
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -142,7 +140,7 @@ class BAUVEnv(gym.Env):
         if unknown:
             raise ValueError(f"reset options take 'initial_offset' only, got {sorted(unknown)}")
         cfg = self.config
-        self._current = draw_current(cfg, self.np_random, self._horizon_steps())
+        self._current, self._current_end = draw_current(cfg, self.np_random, cfg.horizon_steps)
         self._current_rows = self._current.tolist()
         eta, velocity_ground = draw_start(
             cfg, self.np_random, self.table, options.get("initial_offset")
@@ -225,9 +223,10 @@ class BAUVEnv(gym.Env):
         return obs, reward, terminated, False, self._info(components)
 
     def _extend_current(self):
-        # Beyond the tabulated horizon (no TimeLimit): continue the series from the same RNG.
-        more = draw_current(self.config, self.np_random, len(self._current))
-        self._current = np.concatenate([self._current, more[1:]])
+        # Beyond the tabulated horizon (no TimeLimit): continue the realisation, same RNG.
+        self._current, self._current_end = extend_current(
+            self.config, self.np_random, self._current, self._current_end, self._k + 1
+        )
         self._current_rows = self._current.tolist()
 
     def _observation_components(self) -> list:

@@ -29,6 +29,7 @@ __all__ = [
     "make_config",
     "ReferenceTable",
     "draw_current",
+    "extend_current",
     "draw_start",
     "tracking_reward",
     "check_action",
@@ -106,6 +107,11 @@ class TaskConfig:
     def episode_steps(self) -> int:
         """Control steps in one period of the reference (the registry's max_episode_steps)."""
         return math.ceil(self.reference.period / self.dt - 1e-9)
+
+    @property
+    def horizon_steps(self) -> int:
+        """Control steps tabulated at a reset: one period plus the preview's reach."""
+        return self.episode_steps + self.n_preview * self.preview_steps
 
     def make_actuator(self):
         """The actuator of this task (:func:`bauv_env.actuators.make_actuator`)."""
@@ -262,12 +268,30 @@ class ReferenceTable:
         self.size = len(self.position)
 
 
-def draw_current(config: TaskConfig, rng: np.random.Generator, n_steps: int) -> np.ndarray:
-    """The episode's current, (n_steps + 1, 3) NED m/s, drawn from ``rng`` (first draw)."""
+def draw_current(config: TaskConfig, rng: np.random.Generator, n_steps: int, start=None):
+    """The episode's current over t_k, k = 0..n_steps: (NED (n_steps + 1, 3) m/s, end).
+
+    Drawn from ``rng`` (its first draw at a reset). ``end`` = (V_c, beta_c) of the last sample;
+    passing it back as ``start`` continues the same realisation (row 0 is then that sample),
+    for an episode that runs past the tabulated horizon.
+    """
     speed, direction = current_series(
-        config.current, config.current_params, config.dt, n_steps, rng
+        config.current, config.current_params, config.dt, n_steps, rng, start=start
     )
-    return to_ned(speed, direction)
+    return to_ned(speed, direction), (float(speed[-1]), float(direction[-1]))
+
+
+def extend_current(config: TaskConfig, rng: np.random.Generator, current, end, n_rows: int):
+    """Continue ``current`` (rows, 3), whose last sample is ``end``, to at least ``n_rows``
+    rows, doubling its length each time. Returns (current, end).
+
+    The single env calls it when an episode outruns its table, the vector env at a reset when
+    its episodes are longer than the single env's: both draw the same numbers.
+    """
+    while len(current) < n_rows:
+        more, end = draw_current(config, rng, len(current), start=end)
+        current = np.concatenate([current, more[1:]])
+    return current, end
 
 
 def draw_start(
@@ -341,7 +365,13 @@ def action_components(action) -> list[float]:
     The same numbers as ``check_action(action).tolist()`` (clipping is exact), at a fifth of
     its cost for the usual float array of shape (4,).
     """
-    if type(action) is np.ndarray and action.shape == (4,) and action.dtype.kind == "f":
+    # float16/32/64 arrays (tolist gives Python floats; a long double would stay one)
+    if (
+        type(action) is np.ndarray
+        and action.shape == (4,)
+        and action.dtype.kind == "f"
+        and action.dtype.itemsize <= 8
+    ):
         a0, a1, a2, a3 = action.tolist()
     else:
         a0, a1, a2, a3 = check_action(action).tolist()

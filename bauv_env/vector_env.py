@@ -4,7 +4,10 @@
 It runs the same functions as :class:`bauv_env.env.BAUVEnv` (the hull's component-wise
 equations on arrays, the batched actuator, the same observation builder and reward), and seeds
 sub-env i exactly as a single env reset with seed + i, so env i of the batch and a single env
-with that seed produce the same numbers. Autoreset follows gymnasium's NEXT_STEP mode: the step
+with that seed produce the same numbers, bit for bit (``linear=True`` excepted: its matrix
+product sums in a different order for one vehicle and for a batch, which changes last bits).
+Episodes longer than one period (``max_episode_steps``) continue the current as a single env
+without a time limit does. Autoreset follows gymnasium's NEXT_STEP mode: the step
 after an episode ends returns the first observation of the next one (reward 0).
 """
 
@@ -25,6 +28,7 @@ from .task import (
     check_action,
     draw_current,
     draw_start,
+    extend_current,
     make_config,
     mean_over_substeps,
     tracking_reward,
@@ -59,7 +63,13 @@ class BAUVVectorEnv(VectorEnv):
             raise ValueError("the vector env does not render; render a single BAUVEnv instead")
         self.config = cfg = make_config(trajectory, **kwargs)
         self.num_envs = int(num_envs)
-        self.max_episode_steps = max_episode_steps or cfg.episode_steps
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be an int >= 1, got {max_episode_steps!r}")
+        self.max_episode_steps = int(max_episode_steps or cfg.episode_steps)
         self.layout = cfg.layout
         self.capacities = CAPACITIES.copy()
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
@@ -139,10 +149,15 @@ class BAUVVectorEnv(VectorEnv):
         if seed is not None:
             self._rngs[i] = seeding.np_random(seed)[0]
         rng = self._rngs[i]
-        current = draw_current(self.config, rng, self._horizon)
+        # As a single env draws it (its horizon, then the start), continued over this env's
+        # own horizon as a single env continues it when it runs on past one period.
+        cfg = self.config
+        current, end = draw_current(cfg, rng, cfg.horizon_steps)
+        eta, velocity_ground = draw_start(cfg, rng, self.table, offset)
+        current, _ = extend_current(cfg, rng, current, end, self._horizon + 1)
+        current = current[: self._horizon + 1]
         start = self._current_base[i]
         self._current_t[:, start : start + self._horizon + 1] = current.T
-        eta, velocity_ground = draw_start(self.config, rng, self.table, offset)
         self._x[:, i] = BAUVEnv._initial_state(eta, velocity_ground, current[0])
         self._k[i] = 0
         self._action[i] = 0.0

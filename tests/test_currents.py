@@ -28,6 +28,20 @@ def test_gauss_markov_discretisation_is_exact_whatever_dt(dt):
     assert x.std() == pytest.approx(std, rel=0.05)
 
 
+def test_gauss_markov_continues_from_x0():
+    # Without noise the continuation is the exact decay x_k = mean + phi^k (x0 - mean).
+    mu, dt = 0.05, 0.5
+    x = gauss_markov(0.3, 0.0, mu, dt, 40, np.random.default_rng(0), x0=1.3)
+    expected = 0.3 + np.exp(-mu * dt * np.arange(41)) * (1.3 - 0.3)
+    np.testing.assert_allclose(x, expected, rtol=1e-13)
+    # With noise, the continuation is stationary from its start: at the stationary mean it
+    # has the same one-step increments' law as a series drawn from the start.
+    rng = np.random.default_rng(1)
+    steps = np.diff(gauss_markov(0.0, 0.05, mu, dt, 100_000, rng, x0=0.0))
+    fresh = np.diff(gauss_markov(0.0, 0.05, mu, dt, 100_000, rng))
+    assert steps.std() == pytest.approx(fresh.std(), rel=0.02)
+
+
 def test_gauss_markov_is_bounded_and_seeded():
     a = gauss_markov(0.3, 0.5, 0.05, 0.05, 5000, np.random.default_rng(7), lower=0.0, upper=1.0)
     b = gauss_markov(0.3, 0.5, 0.05, 0.05, 5000, np.random.default_rng(7), lower=0.0, upper=1.0)

@@ -29,18 +29,32 @@ def test_scalar_exp_is_numpys():
     assert [SCALAR.exp(v) for v in x.tolist()] == ARRAY.exp(x).tolist()
 
 
-@settings(max_examples=200, deadline=None)
-@given(finite, finite, finite)
-def test_scalar_and_array_ops_agree(x, a, b):
-    low, high = min(a, b), max(a, b)
+def bits(x) -> bytes:
+    return np.float64(x).tobytes()
+
+
+# Ties and signed zeros decide the sign of a zero result; NaN must propagate as numpy's does.
+special = st.sampled_from([0.0, -0.0, 1.0, -1.0, math.inf, -math.inf, math.nan])
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(finite, special), st.one_of(finite, special), st.one_of(finite, special))
+def test_scalar_and_array_ops_agree_bit_for_bit(x, a, b):
     xs, arr = np.array([x]), np.array([a])
-    assert SCALAR.minimum(x, a) == ARRAY.minimum(xs, arr)[0]
-    assert SCALAR.maximum(x, a) == ARRAY.maximum(xs, arr)[0]
-    assert SCALAR.clip(x, low, high) == ARRAY.clip(xs, low, high)[0] == np.clip(x, low, high)
-    assert SCALAR.where(x < a, x, a) == ARRAY.where(xs < arr, xs, arr)[0]
-    assert SCALAR.copysign(a, x) == ARRAY.copysign(arr, xs)[0]
-    assert SCALAR.abs(x) == ARRAY.abs(xs)[0]
-    assert SCALAR.sqrt(abs(x)) == ARRAY.sqrt(np.abs(xs))[0]
+    pairs = [
+        (SCALAR.minimum(x, a), ARRAY.minimum(xs, arr)),
+        (SCALAR.maximum(x, a), ARRAY.maximum(xs, arr)),
+        (SCALAR.where(x < a, x, a), ARRAY.where(xs < arr, xs, arr)),
+        (SCALAR.copysign(a, x), ARRAY.copysign(arr, xs)),
+        (SCALAR.abs(x), ARRAY.abs(xs)),
+    ]
+    if not (a > b):  # clip takes low <= high (or NaN bounds, which numpy propagates)
+        pairs.append((SCALAR.clip(x, a, b), ARRAY.clip(xs, a, b)))
+    if not x < 0:
+        pairs.append((SCALAR.sqrt(x), ARRAY.sqrt(xs)))
+    for scalar, array in pairs:
+        assert type(scalar) is float
+        assert bits(scalar) == bits(array[0])
 
 
 def test_interp_scalar_is_np_interp_bit_for_bit():

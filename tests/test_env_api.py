@@ -114,12 +114,16 @@ def _vector_matches_single(env_id, n=3, steps=60, **kwargs):
             gym.make(env_id, **kwargs), seed=10 + i, steps=steps, actions=actions[:, i]
         )
         for k, (obs, r, info) in enumerate(single):
-            np.testing.assert_array_equal(hist[k][0][i], obs)
+            # bytes, not ==: a zero's sign is part of "bit for bit"
+            assert hist[k][0][i].tobytes() == obs.tobytes()
             if k:
-                assert hist[k][1][i] == r
-            for key in ("position", "reference", "velocity", "tau", "current", "error"):
-                np.testing.assert_array_equal(hist[k][2][key][i], info[key])
-            assert hist[k][2]["heading"][i] == info["heading"]
+                assert np.float64(hist[k][1][i]).tobytes() == np.float64(r).tobytes()
+            for key in ("position", "reference", "velocity", "tau", "current", "error", "command"):
+                assert hist[k][2][key][i].tobytes() == np.asarray(info[key]).tobytes(), key
+            assert (
+                np.float64(hist[k][2]["heading"][i]).tobytes()
+                == np.float64(info["heading"]).tobytes()
+            )
 
 
 @pytest.mark.parametrize("actuator", MODES)
@@ -128,12 +132,43 @@ def test_vector_env_agrees_with_single_envs(env_id, actuator):
     _vector_matches_single(env_id, actuator=actuator)
 
 
+def _runaway(t):
+    # A reference at 1e160 m/s: a start on it overflows the hull state within a step.
+    return [1e160 * t, 0.0, 0.0], [1e160, 0.0, 0.0], [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("actuator", MODES)
+def test_a_non_finite_state_terminates_with_the_floor_reward(actuator):
+    kwargs = dict(trajectory=_runaway, start="on_reference", actuator=actuator, n_preview=0)
+    env = BAUVEnv(**kwargs)
+    venv = BAUVVectorEnv(num_envs=2, **kwargs)
+    env.reset(seed=0)
+    venv.reset(seed=0)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, reward, terminated, truncated, _ = env.step(np.zeros(4, np.float32))
+        _, rewards, terms, truncs, _ = venv.step(np.zeros((2, 4), np.float32))
+    assert not all(math.isfinite(v) for v in env._state)
+    assert (reward, terminated, truncated) == (-1.0, True, False)
+    assert rewards.tolist() == [-1.0, -1.0] and terms.all() and not truncs.any()
+
+
+def test_vector_env_with_longer_episodes_agrees_with_single_envs():
+    # Episodes longer than one period: the vector env continues the current as a single env
+    # without a TimeLimit does, and the random start comes after the same draws.
+    steps = bauv_env.episode_steps(trajectory="helix") + 100  # past the single env's table
+    _vector_matches_single(
+        "BAUV-HelixCurrent-v0", steps=steps, max_episode_steps=steps, random_offset=0.5
+    )
+
+
 @pytest.mark.parametrize(
     "kwargs",
     [
         {"observe_current": False},  # the ground velocity computed without the observed current
         {"munk": True, "n_preview": 0},  # the added-mass Coriolis terms; no preview
         {"caudal": CaudalFinParams(reverse_thrust_ratio=0.4), "n_preview": 1},
+        {"caudal": CaudalFinParams(reverse_thrust_ratio=0.0)},  # clips against -0.0
     ],
 )
 def test_vector_env_agrees_with_single_envs_across_options(kwargs):
@@ -181,11 +216,15 @@ class TestBadInput:
             [2, 0, -1, 1],
             (0.3, 0.2, 0.1, 1e300),
             np.array([1, -7, 0, 3], dtype=np.int64),
+            np.array([0.5, -2.0, 0.25, 0.0], dtype=np.longdouble),
+            np.array([0.5, -2.0, 0.25, 0.0], dtype=np.float16),
         ],
     )
     def test_the_single_env_reads_actions_as_check_action_does(self, action):
         # The single env's float path gives exactly the vector env's numpy clipping.
-        assert action_components(action) == check_action(action).tolist()
+        floats = action_components(action)
+        assert floats == check_action(action).tolist()
+        assert all(type(a) is float for a in floats)
 
     def test_action_components_rejects_what_check_action_rejects(self):
         for bad in (np.array([0, np.nan, 0, 0], np.float32), [0, 0, 0, -np.inf], np.zeros(5)):
