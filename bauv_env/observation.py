@@ -21,6 +21,8 @@ import numpy as np
 
 from .elementwise import SCALAR
 
+_TWO_PI = 2 * math.pi
+
 __all__ = [
     "Field",
     "ObservationLayout",
@@ -145,20 +147,25 @@ def observation_components(
     """
     x, y, z, psi = state[0], state[1], state[2], state[3]
     c, s = ops.cos(psi), ops.sin(psi)
-
-    def body(vx, vy, vz):
-        return [c * vx + s * vy, c * vy - s * vx, vz]
-
-    out = body(ref_pos[0] - x, ref_pos[1] - y, ref_pos[2] - z)
-    out.append((psi_ref - psi + math.pi) % (2 * math.pi) - math.pi)
-    out += state[4:8]
-    out += body(*ref_vel)
-    out += body(*ref_acc)
+    # Every NED vector (vx, vy, vz) enters in the body frame, R(psi)^T v =
+    # [c vx + s vy, c vy - s vx, vz], written out (a helper's calls cost more than its sums).
+    ex, ey = ref_pos[0] - x, ref_pos[1] - y
+    vx, vy, vz = ref_vel
+    ax, ay, az = ref_acc
+    out = [
+        c * ex + s * ey, c * ey - s * ex, ref_pos[2] - z,
+        (psi_ref - psi + math.pi) % _TWO_PI - math.pi,
+        state[4], state[5], state[6], state[7],
+        c * vx + s * vy, c * vy - s * vx, vz,
+        c * ax + s * ay, c * ay - s * ax, az,
+    ]  # fmt: skip
     if layout.has_preview:
         for p in preview_pos:
-            out += body(p[0] - x, p[1] - y, p[2] - z)
+            px, py = p[0] - x, p[1] - y
+            out += (c * px + s * py, c * py - s * px, p[2] - z)
     if layout.has_current:
-        out += body(*current_ned)
+        cx, cy, cz = current_ned
+        out += (c * cx + s * cy, c * cy - s * cx, cz)
     out += previous_action
     return out
 
