@@ -244,9 +244,6 @@ class BAUVEnv(gym.Env):
             self._action,
         )
 
-    def _observation(self) -> np.ndarray:
-        return np.array(self._observation_components(), dtype=np.float32)
-
     def _info(self, components) -> dict:
         s, k = self._state, self._k
         x, y, z, psi = s[0], s[1], s[2], s[3]

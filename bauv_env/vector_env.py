@@ -244,14 +244,7 @@ class BAUVVectorEnv(VectorEnv):
         # (layout size, N) in float32, then one transposing copy: cheaper than np.stack.
         return np.array(components, dtype=np.float32).T.copy()
 
-    def _observation(self):
-        return self._pack(self._observation_components(self._gather(self._k)))
-
-    def _info(self, signals=None, components=None):
-        if signals is None:
-            signals = self._gather(self._k)
-        if components is None:
-            components = self._observation_components(signals)
+    def _info(self, signals, components):
         ref, current = signals
         pos = ref[0:3]
         x = self._x
