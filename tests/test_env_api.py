@@ -142,10 +142,10 @@ def test_a_non_finite_state_terminates_with_the_floor_reward(actuator):
     kwargs = dict(trajectory=_runaway, start="on_reference", actuator=actuator, n_preview=0)
     env = BAUVEnv(**kwargs)
     venv = BAUVVectorEnv(num_envs=2, **kwargs)
-    env.reset(seed=0)
-    venv.reset(seed=0)
     with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+        warnings.simplefilter("ignore")  # the overflow is the point
+        env.reset(seed=0)
+        venv.reset(seed=0)
         _, reward, terminated, truncated, _ = env.step(np.zeros(4, np.float32))
         _, rewards, terms, truncs, _ = venv.step(np.zeros((2, 4), np.float32))
     assert not all(math.isfinite(v) for v in env._state)
