@@ -559,7 +559,7 @@ class FinActuator(Actuator):
         return new, tau_sub
 
     def step_components(self, state, command, inflow_speed):
-        # fin_channel on floats, channel by channel (4 numbers: ~10x cheaper than numpy). A
+        # fin_channel on floats, channel by channel (measured ~4x cheaper than step()). A
         # channel whose reverse ratio is 1 skips the reverse factor, which the array path
         # multiplies by exactly 1.0: the same bits.
         speed = abs(inflow_speed)

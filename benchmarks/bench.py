@@ -142,6 +142,7 @@ def numpy_floor(num_envs, repeats):
     float32 observation come on top. Returns (calls, trig calls, seconds per step, seconds per
     call, seconds per cos)."""
     from bauv_env.elementwise import ARRAY
+    from bauv_env.observation import observation_components
     from bauv_env.task import tracking_reward
 
     venv = gym.make_vec(
@@ -158,8 +159,6 @@ def numpy_floor(num_envs, repeats):
     act = venv.actuator
     act.step_trusted(counted((num_envs, 4)), counted((num_envs, 4)), counted())
     venv.hull.step(x, [[counted() for _ in range(4)]], [counted() for _ in range(3)], 0.05, ARRAY)
-    from bauv_env.observation import observation_components
-
     cfg = venv.config
     obs = observation_components(
         venv.layout, x, *[[counted() for _ in range(3)] for _ in range(3)],
