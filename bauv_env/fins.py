@@ -122,6 +122,17 @@ def _positive(value, name: str) -> float:
     return value
 
 
+def _check_flapping(params, rho, inflow_speed, kinematics) -> tuple[float, float]:
+    """Check the inputs of a foil driven by prescribed kinematics; returns (rho, U)."""
+    _check_params(params)
+    rho = _positive(rho, "rho")
+    u = _positive(inflow_speed, "inflow_speed")
+    if not isinstance(kinematics, FlappingKinematics):
+        raise TypeError(f"kinematics must be FlappingKinematics, got {type(kinematics).__name__}")
+    kinematics.check_fin(params)
+    return rho, u
+
+
 def _check_params(params) -> None:
     if not isinstance(params, (CaudalFinParams, DorsalFinParams)):
         # Any object with the FinGeometry attributes works; check the ones used.
@@ -476,12 +487,7 @@ def foil_performance(
         At h0 = 0.05 m pure heave, 5.27 Hz, U = 2.57 m/s, rho = 1025 the caudal fin makes
         T_bar = 48.21 N (MODEL B §5 item 5).
     """
-    _check_params(params)
-    rho = _positive(rho, "rho")
-    u = _positive(inflow_speed, "inflow_speed")
-    if not isinstance(kinematics, FlappingKinematics):
-        raise TypeError(f"kinematics must be FlappingKinematics, got {type(kinematics).__name__}")
-    kinematics.check_fin(params)
+    rho, u = _check_flapping(params, rho, inflow_speed, kinematics)
     b, a, sp = params.semichord, params.pivot, params.span
     w = kinematics.omega
     k = w * b / u
@@ -696,12 +702,7 @@ def simulate_flapping(
     FlappingHistory
         Uniformly sampled loads, including t = 0 and t = duration (rounded to whole steps).
     """
-    _check_params(params)
-    rho = _positive(rho, "rho")
-    u = _positive(inflow_speed, "inflow_speed")
-    if not isinstance(kinematics, FlappingKinematics):
-        raise TypeError(f"kinematics must be FlappingKinematics, got {type(kinematics).__name__}")
-    kinematics.check_fin(params)
+    rho, u = _check_flapping(params, rho, inflow_speed, kinematics)
     duration = _positive(duration, "duration")
     if isinstance(steps_per_cycle, bool) or not isinstance(steps_per_cycle, (int, np.integer)):
         raise TypeError(f"steps_per_cycle must be an int, got {steps_per_cycle!r}")
