@@ -378,12 +378,8 @@ def action_components(action) -> list[float]:
     # A NaN or an inf makes the sum non-finite; a finite sum can only come from finite parts.
     if not math.isfinite(a0 + a1 + a2 + a3) and not all(map(math.isfinite, (a0, a1, a2, a3))):
         raise ValueError(f"action must be finite, got {action!r}")
-    return [
-        -1.0 if a0 < -1.0 else 1.0 if a0 > 1.0 else a0,
-        -1.0 if a1 < -1.0 else 1.0 if a1 > 1.0 else a1,
-        -1.0 if a2 < -1.0 else 1.0 if a2 > 1.0 else a2,
-        -1.0 if a3 < -1.0 else 1.0 if a3 > 1.0 else a3,
-    ]
+    clip = SCALAR.clip  # check_action's np.minimum(np.maximum(a, -1), 1), on floats
+    return [clip(a0, -1.0, 1.0), clip(a1, -1.0, 1.0), clip(a2, -1.0, 1.0), clip(a3, -1.0, 1.0)]
 
 
 def check_action(action, batch_shape=()) -> np.ndarray:
