@@ -23,7 +23,7 @@ $(STAMP): $(PY) pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(PY) train.py compare --out runs/compare
+	$(PY) train.py compare --out runs/compare --overwrite
 
 test: $(STAMP)
 	$(PY) -m pytest

@@ -130,6 +130,7 @@ def _cmd_evaluate(args) -> int:
         env_kwargs=args.env_kwargs,
         progress=not args.quiet,
         plots=not args.no_plots,
+        allow_pickle=args.allow_pickle,
     )
     print(summary)
     print(f"wrote {Path(args.out) / 'summary.md'}")
@@ -147,6 +148,8 @@ def _cmd_train(args) -> int:
         out=args.out,
         hyperparams=args.hyperparams,
         resume=args.resume,
+        overwrite=args.overwrite,
+        allow_pickle=args.allow_pickle,
         progress=not args.quiet,
         eval_freq=args.eval_freq,
     )
@@ -166,6 +169,8 @@ def _cmd_compare(args) -> int:
         train_seed=args.seed,
         progress=not args.quiet,
         resume=args.resume,
+        overwrite=args.overwrite,
+        allow_pickle=args.allow_pickle,
     )
     print(summary)
     return 0
@@ -185,6 +190,12 @@ def _cmd_fins(args) -> int:
     fin_report(args.out)
     print((Path(args.out) / "fins.md").read_text())
     return 0
+
+
+_ALLOW_PICKLE = (
+    "also load pickled files (vecnormalize.pkl and model zips of the format before, or from "
+    "elsewhere): unpickling runs any code a file holds, so only for files you trust"
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -220,6 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
         help='a JSON object, e.g. \'{"actuator": "ideal"}\'',
     )
     e.add_argument("--no-plots", action="store_true")
+    e.add_argument("--allow-pickle", action="store_true", help=_ALLOW_PICKLE)
     e.add_argument(
         "--quiet",
         action="store_true",
@@ -235,14 +247,28 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="default: the hyperparameter file's value for the env",
     )
-    t.add_argument("--seed", type=_flag(_train_seed), default=0)
+    t.add_argument(
+        "--seed", type=_flag(_train_seed), default=None, help="default 0 (with --resume: the run's)"
+    )
     t.add_argument("--n-envs", type=_flag(_positive), default=None)
     t.add_argument("--out", type=_flag(_out_folder), default="runs/ppo")
     t.add_argument("--hyperparams", default=None, help="YAML keyed by env id (RL Zoo style)")
     t.add_argument(
         "--eval-freq", type=_flag(_positive), default=None, help="env steps between evaluations"
     )
-    t.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint")
+    t.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from OUT/checkpoint with the run's settings: only --total-timesteps and "
+        "--eval-freq apply (--seed, --n-envs, --hyperparams that differ are refused); a "
+        "finished run resumes to nothing unless --total-timesteps is larger",
+    )
+    t.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a previous run in OUT (without it, one there is refused)",
+    )
+    t.add_argument("--allow-pickle", action="store_true", help=_ALLOW_PICKLE)
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=_cmd_train)
 
@@ -254,6 +280,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--n-envs", type=_flag(_positive), default=None)
     c.add_argument("--seed", type=_flag(_train_seed), default=0, help="training seed")
     c.add_argument("--resume", action="store_true")
+    c.add_argument(
+        "--overwrite", action="store_true", help="replace a previous training run in OUT/ppo"
+    )
+    c.add_argument("--allow-pickle", action="store_true", help=_ALLOW_PICKLE)
     c.add_argument("--quiet", action="store_true")
     c.set_defaults(func=_cmd_compare)
 

@@ -5,7 +5,8 @@ registered classical agents (kind ``"classical"`` in :mod:`agents.registry`: pid
 ff-disturbance, ff-inverse-dynamics, each agent once: :func:`agents.registry.scored_agents`
 leaves out an alias such as ``feedforward``; the ``zero`` reference is left out too) and the PPO
 policy on the same seeds of four envs, and writes a report: the verdict against the PID on
-ITAE, the ITAE table, the evaluation summary and the learning curve against the PID's ITAE.
+ITAE, the ITAE table, the tracking phase's ITAE (from 30 s) and acquisition time tables, the
+evaluation summary and the learning curve against the PID's ITAE.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bauv_env.tracking_phase import ACQUISITION_THRESHOLD, TRACK_START
 from bauv_env.validation import integer
 
 from .checkpoints import CHECKPOINT_DIR, MODEL_FILE
@@ -32,14 +34,26 @@ LEMNISCATE_IDS = ("BAUV-Lemniscate-v0", "BAUV-LemniscateCurrent-v0")
 COMPARE_ENV_IDS = (*LEMNISCATE_IDS, "BAUV-Helix-v0", "BAUV-HelixCurrent-v0")
 
 
-def _itae_table(records, agents, env_ids) -> tuple[str, dict]:
-    means = {}
+def _itae_table(records, agents, env_ids, key: str = "itae") -> tuple[str, dict]:
+    """Markdown table of ``key``'s mean over seeds, agent by env, and the means. The mean is
+    over the episodes whose value is finite; a cell over fewer than all says ``(k/n)``."""
+    values, counts = {}, {}
     for r in records:
-        means.setdefault((r["agent"], r["env_id"]), []).append(r["itae"])
-    means = {k: float(np.mean(v)) for k, v in means.items()}
+        k = (r["agent"], r["env_id"])
+        counts[k] = counts.get(k, 0) + 1
+        v = r.get(key)
+        if v is not None and np.isfinite(v):
+            values.setdefault(k, []).append(v)
+    means = {k: float(np.mean(v)) for k, v in values.items()}
     lines = ["| agent | " + " | ".join(env_ids) + " |", "|---" * (len(env_ids) + 1) + "|"]
     for a in agents:
-        cells = [f"{means[(a, e)]:.4g}" if (a, e) in means else "—" for e in env_ids]
+        cells = []
+        for e in env_ids:
+            if (a, e) not in means:
+                cells.append("—")
+                continue
+            n, k = counts[(a, e)], len(values[(a, e)])
+            cells.append(f"{means[(a, e)]:.4g}" + (f" ({k}/{n})" if k < n else ""))
         lines.append(f"| {a} | " + " | ".join(cells) + " |")
     return "\n".join(lines), means
 
@@ -96,6 +110,8 @@ def compare(
     train_seed: int = 0,
     progress: bool = True,
     resume: bool = False,
+    overwrite: bool = False,
+    allow_pickle: bool = False,
 ) -> str:
     """Train PPO on BAUV-Lemniscate-v0, then score it with the classical agents; a report.
 
@@ -115,6 +131,12 @@ def compare(
         Progress bars.
     resume : bool
         Continue an interrupted training run in ``out/ppo`` (a finished one is reused).
+    overwrite : bool
+        Replace a previous training run in ``out/ppo`` (without it or ``resume``, one there is
+        refused).
+    allow_pickle : bool
+        Resume from a checkpoint of the format before (pickled statistics; unpickling runs any
+        code a file holds).
 
     Returns
     -------
@@ -138,6 +160,8 @@ def compare(
         n_envs=n_envs,
         out=ppo_dir,
         resume=resume and (ppo_dir / CHECKPOINT_DIR).exists(),
+        overwrite=overwrite,
+        allow_pickle=allow_pickle,
         progress=progress,
     )
     result = train(config)
@@ -155,6 +179,8 @@ def compare(
     t_eval = time.perf_counter() - t0 - t_train
     names = [*classical, "ppo"]
     table, means = _itae_table(records, names, list(COMPARE_ENV_IDS))
+    track_table, _ = _itae_table(records, names, list(COMPARE_ENV_IDS), key="itae_track")
+    acq_table, _ = _itae_table(records, names, list(COMPARE_ENV_IDS), key="acquisition_time")
     baselines = {("pid", e): means[("pid", e)] for e in LEMNISCATE_IDS if ("pid", e) in means}
     _plot_curve(out / "learning_curve.png", result["curve"], baselines)
 
@@ -187,6 +213,20 @@ def compare(
         "## ITAE (m s²), mean over seeds",
         "",
         table,
+        "",
+        f"## The tracking phase: ITAE from {TRACK_START:g} s (m s²)",
+        "",
+        f"Over the same window [{TRACK_START:g} s, end] for every agent (the time weight counted "
+        "from the window's start); the whole-run ITAE above is dominated by the catch-up from "
+        "rest (bauv_env.tracking_phase).",
+        "",
+        track_table,
+        "",
+        f"## Acquisition time (s): the error below {ACQUISITION_THRESHOLD:g} m to the end",
+        "",
+        "Mean over the episodes that acquired; (k/n) where k of n did.",
+        "",
+        acq_table,
         "",
         "## Evaluation summary",
         "",

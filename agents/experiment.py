@@ -18,11 +18,12 @@ from .usage import user_input
 __all__ = ["run_evaluate", "check_evaluation"]
 
 
-def check_evaluation(env_ids, agents, seeds, out, env_kwargs=None) -> None:
+def check_evaluation(env_ids, agents, seeds, out, env_kwargs=None, allow_pickle=False) -> None:
     """Check an evaluation's arguments before any episode runs (ValueError or TypeError).
 
     Every env id is registered and builds with ``env_kwargs``, every agent is registered (and
-    a ``NAME=PATH`` agent's files exist), every seed is an int >= 0 and ``out`` is a folder
+    a ``NAME=PATH`` agent's files load: they exist, match their manifest and, without
+    ``allow_pickle``, need no unpickling), every seed is an int >= 0 and ``out`` is a folder
     that can be written: a wrong input is answered at once, not after the episodes.
     """
     with user_input():
@@ -46,25 +47,35 @@ def check_evaluation(env_ids, agents, seeds, out, env_kwargs=None) -> None:
             name, options = parse_agent_spec(spec) if isinstance(spec, str) else tuple(spec)
             entry = agent_spec(name)
             if entry.needs_path:
-                from .checkpoints import resolve_paths
+                from .checkpoints import load_policy
 
-                resolve_paths(options.get("path"))
+                load_policy(options.get("path"), allow_pickle=allow_pickle)
             elif isinstance(spec, str) and "path" in options:
                 raise ValueError(f"agent {name!r} takes no path, got {spec!r}")
         for env_id in env_ids:  # the env's own checks of its keyword arguments
             bauv_env.make(env_id, **(env_kwargs or {})).close()
 
 
-def run_evaluate(env_ids, agents, seeds, out, *, env_kwargs=None, progress=True, plots=True):
+def run_evaluate(
+    env_ids, agents, seeds, out, *, env_kwargs=None, progress=True, plots=True, allow_pickle=False
+):
     """Evaluate ``agents`` on ``env_ids`` over ``seeds`` and write the report to ``out``.
 
     The arguments are checked first (:func:`check_evaluation`), before any episode runs.
-    Returns (records, summary): one record per episode, and the Markdown summary also written
-    to ``out/summary.md`` (beside metrics.json, metrics.csv, the plots and manifest.json).
+    ``allow_pickle`` lets the ``NAME=PATH`` agents load pickled files (the format before, or
+    files from elsewhere: unpickling runs any code they hold). Returns (records, summary): one
+    record per episode, and the Markdown summary also written to ``out/summary.md`` (beside
+    metrics.json, metrics.csv, the plots and manifest.json).
     """
-    check_evaluation(env_ids, agents, seeds, out, env_kwargs)
+    check_evaluation(env_ids, agents, seeds, out, env_kwargs, allow_pickle)
+    specs = [parse_agent_spec(a) if isinstance(a, str) else tuple(a) for a in agents]
+    if allow_pickle:
+        specs = [
+            (name, {**options, "allow_pickle": True} if agent_spec(name).needs_path else options)
+            for name, options in specs
+        ]
     records, trajectories = evaluate(
-        agents, env_ids, seeds, env_kwargs=env_kwargs, progress=progress, keep_trajectories=plots
+        specs, env_ids, seeds, env_kwargs=env_kwargs, progress=progress, keep_trajectories=plots
     )
     config = {
         "env_ids": list(env_ids),

@@ -3,15 +3,21 @@
 A training run (:func:`agents.training.train`) writes a folder (its layout and file format are
 :mod:`agents.checkpoints`'s)::
 
-    OUT/model.zip          the SB3 PPO model (policy weights, spaces, hyperparameters)
-    OUT/vecnormalize.pkl   the VecNormalize observation statistics it was trained with
+    OUT/policy.json        the manifest: the two files below with their SHA-256
+    OUT/model.zip          the SB3 PPO model (policy weights, spaces, hyperparameters) with
+                           the policy's JSON description
+    OUT/vecnormalize.json  the VecNormalize observation statistics it was trained with
     OUT/config.json        the training configuration and manifest
 
-``make_agent("ppo", env, path=OUT)`` loads the model and the statistics together and freezes
-the statistics: the policy only ever sees observations normalised the way it was trained
-(CleanRL's issues #425 and #532 are what happens when an evaluation uses fresh statistics).
-``path`` may also be the model ``.zip`` itself (the statistics are then looked for beside it),
-``OUT/best`` (the best model on the held-out evaluation seeds) or ``OUT/checkpoint``.
+``make_agent("ppo", env, path=OUT)`` loads the model and the statistics together, checked
+against the manifest, and freezes the statistics: the policy only ever sees observations
+normalised the way it was trained (CleanRL's issues #425 and #532 are what happens when an
+evaluation uses fresh statistics). ``path`` may also be the model ``.zip`` itself (its folder's
+manifest must name it), ``OUT/best`` (the best model on the held-out evaluation seeds) or
+``OUT/checkpoint``. Nothing is unpickled: the policy is rebuilt from the description and its
+weights (:mod:`agents.policy_files`). A folder of the format before (``vecnormalize.pkl``)
+loads only with ``allow_pickle=True`` (``--allow-pickle``): unpickling runs any code a file
+holds.
 
 This module loads torch and stable-baselines3 (through :mod:`agents.checkpoints`); the
 registry imports it only when a "ppo" agent is built, so that ``import agents`` stays light.
@@ -24,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .checkpoints import load_model, load_stats, resolve_paths
+from .checkpoints import load_policy
 
 __all__ = ["PPOAgent", "build_ppo"]
 
@@ -164,7 +170,7 @@ def _env_obs_size(env) -> int:
     return int(env.observation_space.shape[-1])
 
 
-def build_ppo(env, path=None, **options) -> PPOAgent:
+def build_ppo(env, path=None, allow_pickle: bool = False, **options) -> PPOAgent:
     """Load the PPO agent trained into ``path`` for ``env``.
 
     Parameters
@@ -173,8 +179,13 @@ def build_ppo(env, path=None, **options) -> PPOAgent:
         A BAUV env (wrapped or not); only its observation layout size is read, to check that
         the model was trained on the same observation layout.
     path : str or pathlib.Path
-        The folder ``train.py train --out`` wrote (``model.zip`` + ``vecnormalize.pkl``), its
-        ``best`` or ``checkpoint`` subfolder, or a model ``.zip`` with the statistics beside it.
+        The folder ``train.py train --out`` wrote (``policy.json`` naming ``model.zip`` and
+        ``vecnormalize.json``), its ``best`` or ``checkpoint`` subfolder, or a model ``.zip``
+        its folder's manifest names.
+    allow_pickle : bool
+        Also load the files of the format before (pickled statistics, a zip without the
+        policy's description) through pickle, which runs any code they hold: only for files
+        you trust. Without it they are refused (``agents.checkpoints.PickleRequired``).
     **options
         None are accepted; an unknown one raises ``TypeError`` rather than being ignored.
 
@@ -183,13 +194,16 @@ def build_ppo(env, path=None, **options) -> PPOAgent:
     FileNotFoundError
         A missing folder, model or statistics file.
     ValueError
-        A corrupted file, or a model whose observation size differs from the env's layout.
+        A corrupted file, a pair that does not match its manifest, a pickled file without
+        ``allow_pickle``, or a model whose observation size differs from the env's layout.
     """
     if options:
-        raise TypeError(f"the ppo agent takes only path=..., got unknown options {sorted(options)}")
-    model_path, stats_path = resolve_paths(path)
-    stats = load_stats(stats_path)
-    model = load_model(model_path)
+        raise TypeError(
+            f"the ppo agent takes only path=... and allow_pickle=..., got unknown options "
+            f"{sorted(options)}"
+        )
+    model, stats, files = load_policy(path, allow_pickle=bool(allow_pickle))
+    model_path, stats_path = files.model, files.stats
     expected = _env_obs_size(env)
     got = model.observation_space.shape
     if got != (expected,):

@@ -25,6 +25,7 @@ import numpy as np
 
 from bauv_env import metric_table
 from bauv_env.metric_table import Metric
+from bauv_env.tracking_phase import ACQUISITION_THRESHOLD, TRACK_START
 
 from .usage import user_input
 
@@ -145,8 +146,25 @@ def _finite_or_none(v):
     return v
 
 
+# The summary's note under a table where some cell averages over fewer episodes than the agent
+# ran: a metric not defined for every episode (the acquisition time of one that never acquired,
+# a settling time of a record that ends outside the band, a window longer than the record).
+PARTIAL_NOTE = (
+    "(k/n): the mean over the k of n episodes in which the metric is defined (NaN or absent "
+    "in the others: e.g. the acquisition time of an episode that never acquired, see "
+    "'acquired'); — where it is defined in none."
+)
+
+
 def summary_markdown(records: list[dict], *, agents_order=None) -> str:
-    """One Markdown table per env id: mean ± std over seeds for each agent."""
+    """One Markdown table per env id: mean ± std over seeds for each agent.
+
+    A cell averages the finite values only; where some of the agent's episodes have none (NaN,
+    or the key absent) the cell says over how many, ``(k/n)``, and the table is followed by
+    :data:`PARTIAL_NOTE`, so that a metric undefined in some episodes (the acquisition time of
+    one that never acquired) neither breaks the mean nor leaves it silently over fewer
+    episodes. A cell with no finite value is "—".
+    """
     by_env: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for r in records:
         by_env[r["env_id"]][r["agent"]].append(r)
@@ -166,21 +184,30 @@ def summary_markdown(records: list[dict], *, agents_order=None) -> str:
         out.append("| agent | " + " | ".join(m.label for m in columns) + " |")
         out.append("|---" * (len(columns) + 1) + "|")
         names = agents_order or list(by_agent)
+        partial = False
         for agent in [a for a in names if a in by_agent]:
             cells = []
+            n = len(by_agent[agent])
             for m in columns:
                 fmt = m.fmt
                 vals = np.array([r.get(m.key, np.nan) for r in by_agent[agent]], dtype=float)
                 vals = vals[np.isfinite(vals)]
                 if len(vals) == 0:
                     cells.append("—")
-                elif len(vals) == 1 or same:
-                    cells.append(format(vals.mean(), fmt))
+                    continue
+                if len(vals) == 1 or same:
+                    cell = format(vals.mean(), fmt)
                 else:
-                    cells.append(f"{format(vals.mean(), fmt)} ± {format(vals.std(ddof=1), fmt)}")
+                    cell = f"{format(vals.mean(), fmt)} ± {format(vals.std(ddof=1), fmt)}"
+                if len(vals) < n:
+                    cell += f" ({len(vals)}/{n})"
+                    partial = True
+                cells.append(cell)
             terminated = sum(bool(r.get("terminated")) for r in by_agent[agent])
             label = agent + (f" ({terminated} failed)" if terminated else "")
             out.append(f"| {label} | " + " | ".join(cells) + " |")
+        if partial:
+            out += ["", PARTIAL_NOTE]
         out.append("")
     return "\n".join(out)
 
@@ -303,10 +330,27 @@ def _plot_env(out_dir: Path, env_id: str, trajs) -> list[Path]:
         ("heading error (deg)", lambda tr: np.degrees(-tr.heading)),
     ]
     fig, axes = plt.subplots(len(rows), 1, figsize=(8, 9), sharex=True)
-    for ax, (label, signal) in zip(axes, rows, strict=True):
+    t0 = min(tr.t[0] for tr in first.values())
+    window = t0 + TRACK_START < max(tr.t[-1] for tr in first.values())
+    for i, (ax, (label, signal)) in enumerate(zip(axes, rows, strict=True)):
         for name, tr in first.items():
             ax.plot(tr.t, signal(tr), lw=1, label=name)
         ax.set_ylabel(label, fontsize=8)
+        if window:  # where the tracking-phase metrics start
+            ax.axvline(
+                t0 + TRACK_START,
+                color="0.6",
+                ls=":",
+                lw=0.8,
+                label=f"tracking window from {TRACK_START:g} s" if i == 0 else None,
+            )
+    axes[0].axhline(
+        ACQUISITION_THRESHOLD,
+        color="0.4",
+        ls="--",
+        lw=0.8,
+        label=f"acquisition threshold {ACQUISITION_THRESHOLD:g} m",
+    )
     axes[-1].set_xlabel("t (s)")
     axes[0].legend(fontsize=7)
     axes[0].set_title(f"{env_id}, {seed_label}")
@@ -316,6 +360,10 @@ def _plot_env(out_dir: Path, env_id: str, trajs) -> list[Path]:
     paths.append(_plot_forces(out_dir, env_id, first, seed_label))
     return paths
 
+
+#: Panels per row of the metrics' bar charts: the table's four whole-run plot entries (ISE, IAE,
+#: ITAE, RMSE) on the first row, the tracking phase's four under them.
+PANELS_PER_ROW = 4
 
 CHANNELS = ("surge X (N)", "sway Y (N)", "heave Z (N)", "yaw N (N m)")
 
@@ -361,21 +409,42 @@ def _plot_metrics(out_dir: Path, env_id: str, records) -> Path | None:
     panels = plot_metrics(records)
     if not panels:
         return None
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.2 * len(panels), 3), squeeze=False)
-    for ax, m in zip(axes[0], panels, strict=True):
-        vals = [[r[m.key] for r in records if r["agent"] == a and m.key in r] for a in agents]
-        ax.bar(
+    # rows of PANELS_PER_ROW: the whole-run figures, then the tracking phase's, then the rest
+    ncols = min(len(panels), PANELS_PER_ROW)
+    nrows = -(-len(panels) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.2 * ncols, 3 * nrows), squeeze=False)
+    for ax in axes.flat[len(panels) :]:
+        ax.set_visible(False)
+    for ax, m in zip(axes.flat, panels, strict=False):
+        # the finite values only (an episode that never acquired has no acquisition time):
+        # a bar over fewer than the agent's episodes says over how many, k/n
+        n = [sum(r["agent"] == a for r in records) for a in agents]
+        vals = [
+            [r[m.key] for r in records if r["agent"] == a and np.isfinite(r.get(m.key, np.nan))]
+            for a in agents
+        ]
+        bars = ax.bar(
             agents,
-            [np.mean(v) for v in vals],
+            [np.mean(v) if v else 0.0 for v in vals],
             yerr=[np.std(v, ddof=1) if len(v) > 1 else 0 for v in vals],
             capsize=3,
         )
+        for bar, v, k in zip(bars, vals, n, strict=True):
+            if len(v) < k:
+                ax.annotate(
+                    f"{len(v)}/{k}",
+                    (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+                    ha="center",
+                    va="bottom",
+                    fontsize=7,
+                )
         ax.set_title(
-            m.title + (f" ({m.better} is better)" if m.better in ("lower", "higher") else "")
+            m.title + (f" ({m.better} is better)" if m.better in ("lower", "higher") else ""),
+            fontsize=9,
         )
         ax.set_ylabel(m.label)
         ax.tick_params(axis="x", rotation=30)
-    fig.suptitle(f"{env_id}: mean ± std over seeds")
+    fig.suptitle(f"{env_id}: mean ± std over seeds (k/n: over the k of n episodes where defined)")
     fig.tight_layout()
     path = _save(fig, out_dir / f"metrics_{env_id}.png")
     plt.close(fig)

@@ -4,13 +4,16 @@
 :func:`check_hyperparams` every value of the run's hyperparameters (env ids, counts bounded
 where they drive an allocation, PPO's coefficients, each env group's kwargs by building the env
 once), so that a typo is found at the start and not at the first evaluation, 500 k steps in.
-:func:`agents.training.train` runs both inside :func:`agents.usage.user_input`.
+:func:`resume_settings` checks a checkpoint's run state and the flags given with ``--resume``.
+:func:`agents.training.train` runs them inside :func:`agents.usage.user_input`.
 """
 
 from __future__ import annotations
 
 import contextlib
+import copy
 import inspect
+import json
 import math
 
 from stable_baselines3 import PPO
@@ -20,11 +23,20 @@ from stable_baselines3.common.vec_env import VecNormalize
 import bauv_env
 from bauv_env.validation import boolean, check_keywords, choice, integer, real
 
-from .hyperparams import VEC_ENVS, eval_env_kwargs, parse_env_kwargs
+from .hyperparams import VEC_ENVS, eval_env_kwargs, load_hyperparams, parse_env_kwargs
 from .report import check_output_folder
 from .train_env import check_repeat
+from .usage import UsageError
 
-__all__ = ["check_config", "check_hyperparams", "MAX_N_ENVS", "MAX_ROLLOUT", "MAX_EVAL_SEEDS"]
+__all__ = [
+    "check_config",
+    "check_hyperparams",
+    "resume_settings",
+    "RESUME_APPLIES",
+    "MAX_N_ENVS",
+    "MAX_ROLLOUT",
+    "MAX_EVAL_SEEDS",
+]
 
 # Bounds on what a run allocates, checked before it allocates. Each training env holds about
 # 50 kB of state (measured: 1024 envs 0.3 GB, 4096 envs 0.45 GB); PPO's rollout buffer holds
@@ -59,13 +71,84 @@ def _id_list(name, value) -> list:
 def check_config(cfg) -> None:
     """Check a :class:`TrainConfig`'s own fields (ValueError or TypeError naming the field)."""
     choice("env_id", cfg.env_id, bauv_env.ENV_IDS)
-    integer("seed", cfg.seed, minimum=0, maximum=MAX_SEED)
+    _optional(integer, "seed", cfg.seed, minimum=0, maximum=MAX_SEED)
     for name in ("total_timesteps", "n_envs", "eval_freq"):
         _optional(integer, name, getattr(cfg, name), minimum=1)
-    boolean("resume", cfg.resume)
-    boolean("progress", cfg.progress)
+    for name in ("resume", "overwrite", "allow_pickle", "progress"):
+        boolean(name, getattr(cfg, name))
+    if cfg.resume and cfg.overwrite:
+        raise UsageError(
+            "--resume continues the run in the folder and --overwrite replaces it: give one"
+        )
     integer("torch_threads", cfg.torch_threads, minimum=1)
     check_output_folder(cfg.out, "out")
+
+
+# What a resume takes from the flags (the budget and the evaluation period); every other
+# setting is the checkpoint's, and a flag that would change it is refused.
+RESUME_APPLIES = ("total_timesteps", "eval_freq")
+
+
+def _as_saved(value):
+    """``value`` as the checkpoint's JSON holds it (tuples as lists, classes as strings)."""
+    return json.loads(json.dumps(value, default=str))
+
+
+def resume_settings(cfg, state: dict, where: str) -> tuple[dict, int]:
+    """(hyperparameters, seed) of a resumed run: the checkpoint's, with ``total_timesteps`` and
+    ``eval_freq`` from ``cfg`` where given (:data:`RESUME_APPLIES`).
+
+    The run state must be complete (``where`` names its file), the env id the checkpoint's,
+    and ``cfg.seed``, ``cfg.n_envs`` and ``cfg.hyperparams``, where given, must agree with the
+    checkpoint's: a resumed run keeps its settings, so a flag that would change one is a
+    :class:`UsageError` naming it, not silently ignored.
+    """
+    kinds = {"env_id": str, "seed": int, "hyperparams": dict}
+    for key, kind in kinds.items():
+        value = state.get(key)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise ValueError(
+                f"{where} is incomplete: {key} must be a {kind.__name__} (the run's "
+                f"{key.replace('_', ' ')}), got {value!r:.80}"
+            )
+    for key in ("wall_time_s", "n_updates", "sb3_num_timesteps"):
+        if key in state:
+            real(f"{where}: {key}", state[key], nonneg=True)
+    for key in ("first_actions", "episodes"):
+        if state.get(key) is not None and not isinstance(state[key], list):
+            raise ValueError(f"{where}: {key} must be a list, got {state[key]!r:.80}")
+    if state["env_id"] != cfg.env_id:
+        raise ValueError(
+            f"the checkpoint {where} is for env id {state['env_id']!r}, got env_id={cfg.env_id!r} "
+            f"(--env): a resumed run keeps its env"
+        )
+    hp, seed = copy.deepcopy(state["hyperparams"]), int(state["seed"])
+    conflicts = []
+    if cfg.seed is not None and cfg.seed != seed:
+        conflicts.append(f"--seed {cfg.seed} (the run's seed is {seed})")
+    if cfg.n_envs is not None and cfg.n_envs != hp.get("n_envs"):
+        conflicts.append(f"--n-envs {cfg.n_envs} (the run has {hp.get('n_envs')} envs)")
+    if cfg.hyperparams is not None:
+        given = _as_saved(load_hyperparams(cfg.env_id, cfg.hyperparams))
+        skip = (*RESUME_APPLIES, "n_envs")  # the flags' own keys, checked apart
+        differ = [
+            k for k in sorted(set(given) | set(hp)) if k not in skip and given.get(k) != hp.get(k)
+        ]
+        if differ:
+            shown = ", ".join(f"{k} {hp.get(k)!r} -> {given.get(k)!r}" for k in differ[:4])
+            more = f" and {len(differ) - 4} more" if len(differ) > 4 else ""
+            conflicts.append(f"--hyperparams (changes {shown}{more})")
+    if conflicts:
+        raise UsageError(
+            f"--resume continues the run of {where} with its own settings, and "
+            f"{'; '.join(conflicts)} would change them: a resume applies only "
+            "--total-timesteps (the budget) and --eval-freq. Drop the other flags, or start a "
+            "new run (--overwrite, or another --out)"
+        )
+    for name in RESUME_APPLIES:
+        if getattr(cfg, name) is not None:
+            hp[name] = int(getattr(cfg, name))
+    return hp, seed
 
 
 def check_hyperparams(env_id: str, hp: dict) -> None:

@@ -8,14 +8,21 @@ Every ``eval_freq`` steps the current policy, with the normalisation statistics 
 moment, is scored by :func:`agents.evaluation.rollout` / :func:`~agents.evaluation.score` on
 held-out seeds (1000, 1001, ...: the benchmark's own seeds 0-9 are never seen in training) of
 envs without the training randomisation; the row goes to ``OUT/curve.csv`` (written and read
-here) and the best policy by ITAE to ``OUT/best``. A checkpoint (model, statistics,
-``state.json``; the format is :mod:`agents.checkpoints`') is written atomically to
-``OUT/checkpoint`` at each evaluation and when training is interrupted (Ctrl-C or SIGTERM), and
-``resume=True`` continues from it at the step it stopped.
+here) and the best policy by ITAE to ``OUT/best``. Evaluations and checkpoints happen at
+update boundaries (the first after each ``eval_freq`` steps, before the next rollout), so that a
+checkpoint holds every step it counts and a curve row scores the policy updated with them. A
+checkpoint (model, statistics, ``state.json``; the format is :mod:`agents.checkpoints`') is
+written atomically to ``OUT/checkpoint`` at each evaluation and when training is asked to stop
+(SIGTERM or Ctrl-C: at the end of the update under way; a second Ctrl-C stops at once and keeps
+the last checkpoint), and ``resume=True`` continues from it at the step it stopped. A resume
+keeps the run's settings (only the budget and the evaluation period may change), and a run
+that has its budget resumes to nothing. A new run never replaces a previous one in its folder
+without ``overwrite=True``, and only once every input has been checked.
 
 Output folder::
 
-    OUT/model.zip, OUT/vecnormalize.pkl   the final policy and its statistics (load them with
+    OUT/policy.json, OUT/model.zip,       the final policy: the manifest, the model and its
+    OUT/vecnormalize.json                 statistics (load them with
                                           make_agent("ppo", env, path=OUT))
     OUT/config.json                       hyperparameters, seeds, versions (agents.report.manifest)
     OUT/curve.csv                         the learning curve
@@ -27,13 +34,10 @@ Output folder::
 from __future__ import annotations
 
 import copy
-import csv
 import dataclasses
-import io
 import json
 import math
 import os
-import shutil
 import signal
 import sys
 import threading
@@ -49,29 +53,31 @@ from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecNormalize
 
 import bauv_env
-from bauv_env.metric_table import curve_metrics, primary_metric
 
 from .checkpoints import (
     BEST_DIR,
     CHECKPOINT_DIR,
     CHECKPOINT_STATE,
-    MODEL_FILE,
-    STATS_FILE,
+    CONFIG_FILE,
+    clear_previous_run,
     env_steps,
-    load_model,
-    load_stats,
+    load_checkpoint,
+    previous_run,
+    publish_policy,
     read_checkpoint_state,
     save_checkpoint,
     save_policy,
 )
+from .curve import CURVE_FIELDS, CURVE_FILE, CURVE_METRICS, PRIMARY, read_curve, write_curve
 from .evaluation import rollout, score
 from .hyperparams import PPO_KEYS, eval_env_kwargs, load_hyperparams
 from .ppo import PPOAgent
 from .progress import Progress
 from .report import atomic_write_text, manifest
-from .train_checks import check_config, check_hyperparams
+from .resume import finished_run, restore_model, run_paths
+from .train_checks import check_config, check_hyperparams, resume_settings
 from .train_env import make_train_env
-from .usage import user_input
+from .usage import UsageError, user_input
 
 __all__ = [
     "TrainConfig",
@@ -90,21 +96,6 @@ EVAL_SEED_BASE = 1000  # held-out evaluation seeds during training: 1000, 1001, 
 # Training env i starts from seed TRAIN_SEED_BASE + 1000 * seed + i (and continues its own RNG),
 # so that no training episode replays the current or start of an evaluation seed (0-9, 1000+).
 TRAIN_SEED_BASE = 10_000_000
-CONFIG_FILE = "config.json"
-CURVE_FILE = "curve.csv"
-# The learning curve's evaluation columns come from the metric table (its `curve` entries, the
-# primary one first), and the best policy is the one with the lowest primary metric.
-CURVE_METRICS = curve_metrics()
-PRIMARY = primary_metric()
-CURVE_FIELDS = [
-    "timesteps",
-    "wall_time_s",
-    "train_ep_reward",
-    "train_ep_length",
-    "eval_ep_reward",
-    *(f"eval_{key}" for key in CURVE_METRICS),
-    "eval_failed",
-]
 
 
 @dataclass
@@ -115,19 +106,30 @@ class TrainConfig:
     """Registered BAUV env id; selects the entry of the hyperparameter file."""
     total_timesteps: int | None = None
     """Env steps to train for, over all envs; None: the hyperparameter file's value."""
-    seed: int = 0
+    seed: int | None = None
     """Seeds PPO (torch, numpy, random) and the training envs (env i gets
-    train_env_seed(seed) + i = 10,000,000 + 1000 seed + i, far from the evaluation seeds)."""
+    train_env_seed(seed) + i = 10,000,000 + 1000 seed + i, far from the evaluation seeds).
+    None: 0 for a new run, the checkpoint's on a resume (another value is refused there)."""
     n_envs: int | None = None
-    """Parallel training envs; None: the hyperparameter file's value."""
+    """Parallel training envs; None: the hyperparameter file's value (on a resume, the run's:
+    another value is refused)."""
     out: str | os.PathLike = "runs/ppo"
-    """Output folder (model.zip, vecnormalize.pkl, config.json, curve.csv, best/, checkpoint/,
-    tb/)."""
+    """Output folder (policy.json, model.zip, vecnormalize.json, config.json, curve.csv, best/,
+    checkpoint/, tb/)."""
     hyperparams: str | os.PathLike | dict | None = None
     """A YAML file keyed by env id replacing ``agents/hyperparams/ppo.yml``, or a dict of
-    overrides merged over that file's entry for ``env_id``."""
+    overrides merged over that file's entry for ``env_id`` (on a resume, refused where it
+    differs from the run's)."""
     resume: bool = False
-    """Continue from ``OUT/checkpoint`` at the step it stopped (its hyperparameters are kept)."""
+    """Continue from ``OUT/checkpoint`` at the step it stopped (its settings are kept; only
+    ``total_timesteps`` and ``eval_freq`` apply). A run that has its budget resumes to
+    nothing; a larger ``total_timesteps`` trains it on."""
+    overwrite: bool = False
+    """Replace a previous run in ``out`` (without it, a new run there is refused). The old
+    files are removed only once every input is checked and the new model is built."""
+    allow_pickle: bool = False
+    """Resume from a checkpoint of the format before (pickled statistics): unpickling runs any
+    code the file holds, so only for files you trust."""
     progress: bool = True
     """Show progress: a bar on a terminal, a line every 30 s in a log."""
     eval_freq: int | None = None
@@ -165,44 +167,14 @@ def train_env_seed(seed: int) -> int:
     return TRAIN_SEED_BASE + 1000 * int(seed)
 
 
-# -- the learning curve ----------------------------------------------------------------------
-
-
-def write_curve(path, curve: list[dict]) -> None:
-    """Write the learning-curve rows to ``path`` (CSV, atomically; None as an empty cell)."""
-    fields = CURVE_FIELDS + sorted({k for r in curve for k in r} - set(CURVE_FIELDS))
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=fields)
-    writer.writeheader()
-    for r in curve:
-        writer.writerow({k: ("" if r.get(k) is None else r[k]) for k in fields})
-    atomic_write_text(path, buf.getvalue())
-
-
-def read_curve(path) -> list[dict]:
-    """The rows of a ``curve.csv`` (numbers as floats, empty cells as None)."""
-    path = Path(path)
-    if not path.is_file():
-        return []
-    rows = []
-    with open(path, newline="") as f:
-        for r in csv.DictReader(f):
-            row = {k: (float(v) if v not in ("", None) else None) for k, v in r.items()}
-            for key in ("timesteps", "eval_failed"):  # counts, written back as they were
-                if row.get(key) is not None:
-                    row[key] = int(row[key])
-            rows.append(row)
-    return rows
-
-
 # -- the training run ------------------------------------------------------------------------
 
 
 class _Run:
     """State of one training run shared by the callback and :func:`train`."""
 
-    def __init__(self, cfg: TrainConfig, hp: dict, out: Path, wall_before: float, curve: list):
-        self.cfg, self.hp, self.out = cfg, hp, out
+    def __init__(self, cfg, hp: dict, seed: int, out: Path, wall_before: float, curve: list):
+        self.cfg, self.hp, self.seed, self.out = cfg, hp, seed, out
         self.wall_before = wall_before  # s spent in earlier (resumed) parts of this run
         self.t0 = time.perf_counter()
         self.curve = curve
@@ -215,7 +187,9 @@ class _Run:
             ),
             default=math.inf,
         )
-        self.stop_requested = False
+        self.stop_requested = False  # SIGTERM or Ctrl-C: stop at the next update boundary
+        self.stopped = False  # stopped there, after a checkpoint
+        self.checkpoint_steps = None  # the steps of the latest checkpoint on disk
         self.first_actions = None
         self.eval_seeds = [EVAL_SEED_BASE + i for i in range(int(hp["n_eval_seeds"]))]
         self.eval_env_ids = list(hp["eval_env_ids"])
@@ -253,12 +227,18 @@ class _Run:
         """What a checkpoint records of the run besides its files (see resume in train)."""
         return {
             "env_id": self.cfg.env_id,
-            "seed": self.cfg.seed,
+            "seed": self.seed,
             "total_timesteps": self.hp["total_timesteps"],
             "hyperparams": self.hp,
             "wall_time_s": self.wall(),
             "first_actions": self.first_actions,
         }
+
+    def checkpoint(self, model) -> None:
+        save_checkpoint(
+            self.out / CHECKPOINT_DIR, model, model.get_vec_normalize_env(), self.state()
+        )
+        self.checkpoint_steps = env_steps(model)
 
     def close(self):
         for env in (self._eval_envs or {}).values():
@@ -266,7 +246,13 @@ class _Run:
 
 
 class _TrainingCallback(BaseCallback):
-    """Evaluates, logs the curve, keeps the best policy and checkpoints every eval_freq."""
+    """Evaluates, logs the curve, keeps the best policy and checkpoints at update boundaries.
+
+    SB3 calls ``_on_rollout_start`` after each update (and before the first rollout): there
+    the model holds every step it counts, updated. The first boundary at or after each
+    multiple of ``eval_freq`` evaluates and checkpoints; a stop request checkpoints there and
+    ends the run at the next step (whose data are not kept).
+    """
 
     def __init__(self, run: _Run, eval_freq: int, progress: bool):
         super().__init__()
@@ -282,16 +268,22 @@ class _TrainingCallback(BaseCallback):
         total = int(self.run.hp["total_timesteps"])
         self.bar = Progress(total, "train", "steps", enabled=self.progress, initial=done)
 
+    def _on_rollout_start(self):
+        steps = env_steps(self.model)
+        if steps >= self.next_eval:
+            self.next_eval = (steps // self.eval_freq + 1) * self.eval_freq
+            row = evaluate_and_checkpoint(self.run, self.model, self.logger)
+            self.bar.note(f"eval {PRIMARY} {row[f'eval_{PRIMARY}']:.1f} at {steps:,} steps")
+        if self.run.stop_requested and not self.run.stopped:
+            if self.run.checkpoint_steps != steps:
+                self.run.checkpoint(self.model)
+            self.run.stopped = True
+
     def _on_step(self) -> bool:
         if self.run.first_actions is None and "clipped_actions" in self.locals:
             self.run.first_actions = np.asarray(self.locals["clipped_actions"]).tolist()
-        steps = env_steps(self.model)
-        if steps >= self.next_eval:
-            self.next_eval += self.eval_freq
-            row = evaluate_and_checkpoint(self.run, self.model, self.logger)
-            self.bar.note(f"eval {PRIMARY} {row[f'eval_{PRIMARY}']:.1f} at {steps:,} steps")
-        self.bar.set(steps)
-        return not self.run.stop_requested
+        self.bar.set(env_steps(self.model))
+        return not self.run.stopped
 
     def _on_training_end(self):
         self.bar.close()
@@ -302,7 +294,9 @@ def evaluate_and_checkpoint(run: _Run, model, logger=None) -> dict:
     vecnorm = model.get_vec_normalize_env()
     row = {"timesteps": env_steps(model)}
     if run.curve and run.curve[-1]["timesteps"] == row["timesteps"]:
-        return run.curve[-1]  # already evaluated at this step (e.g. the final one)
+        if run.checkpoint_steps != row["timesteps"]:
+            run.checkpoint(model)
+        return run.curve[-1]  # already evaluated at this step
     eps = [ep for ep in (model.ep_info_buffer or [])]
     row["train_ep_reward"] = float(np.mean([ep["r"] for ep in eps])) if eps else None
     row["train_ep_length"] = float(np.mean([ep["l"] for ep in eps])) if eps else None
@@ -314,44 +308,61 @@ def evaluate_and_checkpoint(run: _Run, model, logger=None) -> dict:
             logger.record(f"eval/{key}", row[f"eval_{key}"])
     if row[f"eval_{PRIMARY}"] < run.best_score and not row["eval_failed"]:
         run.best_score = row[f"eval_{PRIMARY}"]
-        save_policy(run.out / BEST_DIR, model, vecnorm)
+        save_policy(run.out / BEST_DIR, model, vecnorm, {"curve_row": row})
         atomic_write_text(run.out / BEST_DIR / "best.json", json.dumps(row, indent=1))
     write_curve(run.out / CURVE_FILE, run.curve)
-    save_checkpoint(run.out / CHECKPOINT_DIR, model, vecnorm, run.state())
+    run.checkpoint(model)
     return row
 
 
 class _StopOnSignal:
-    """SIGTERM asks the run to stop at the next env step (then it checkpoints and returns).
+    """SIGTERM, or a first Ctrl-C, asks the run to stop at the next update boundary (it
+    checkpoints there and returns); a second Ctrl-C raises KeyboardInterrupt at once.
 
     Installed only from the main thread (Python's rule for signal handlers); the previous
-    handler is restored on exit.
+    handlers are restored on exit.
     """
 
     def __init__(self, run: _Run):
-        self.run, self.previous = run, None
+        self.run, self.previous = run, {}
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
-            self.previous = signal.signal(signal.SIGTERM, self._handle)
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                self.previous[sig] = signal.signal(sig, self._handle)
         return self
 
     def _handle(self, signum, frame):
+        if not self.run.stop_requested:
+            print(
+                "stopping at the end of the update under way (then a checkpoint); "
+                "Ctrl-C again stops at once and keeps the last checkpoint",
+                file=sys.stderr,
+            )
         self.run.stop_requested = True
+        if signum == signal.SIGINT:  # the next Ctrl-C is the usual KeyboardInterrupt
+            signal.signal(signal.SIGINT, self.previous[signal.SIGINT])
 
     def __exit__(self, *exc):
-        if self.previous is not None:
-            signal.signal(signal.SIGTERM, self.previous)
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
         return False
 
 
-def _clear_previous_run(out: Path) -> None:
-    """A fresh run in a used folder: drop the old run's policies, so none is taken for this one."""
-    for name in (MODEL_FILE, STATS_FILE, CURVE_FILE):
-        (out / name).unlink(missing_ok=True)
-    for name in (BEST_DIR, CHECKPOINT_DIR):
-        if (out / name).is_dir():
-            shutil.rmtree(out / name)
+def _new_model(hp: dict, vecnorm, seed: int, out: Path) -> PPO:
+    """The PPO of a run's hyperparameters (a resume loads its weights into the same)."""
+    model = PPO(
+        hp["policy"],
+        vecnorm,
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        tensorboard_log=str(out / "tb"),
+        **ppo_kwargs(hp),
+    )
+    # saved in model.zip with the weights: the agent that loads it holds its actions
+    model.action_repeat = int(hp["action_repeat"])
+    return model
 
 
 def train(cfg: TrainConfig) -> dict:
@@ -360,38 +371,28 @@ def train(cfg: TrainConfig) -> dict:
     Returns
     -------
     dict
-        ``out``, ``model``, ``vecnormalize``, ``config``, ``curve_csv``, ``best``,
-        ``checkpoint`` (paths), ``num_timesteps`` (steps done in total), ``timesteps_this_run``,
-        ``wall_time_s`` (this call), ``total_wall_time_s`` (all parts of a resumed run),
-        ``steps_per_s`` (this call, evaluations included), ``interrupted`` (Ctrl-C or SIGTERM:
-        only the checkpoint was written; continue with ``resume=True``), ``first_action``
-        (env 0's first training action, a determinism fingerprint; every env's is in
-        ``checkpoint/state.json``) and ``curve`` (the learning-curve rows).
+        ``out``, ``model``, ``vecnormalize``, ``manifest``, ``config``, ``curve_csv``,
+        ``best``, ``checkpoint`` (paths), ``num_timesteps`` (steps done in total: those of the
+        last checkpoint when interrupted), ``timesteps_this_run``, ``wall_time_s`` (this
+        call), ``total_wall_time_s`` (all parts of a resumed run), ``steps_per_s`` (this call,
+        evaluations included), ``interrupted`` (SIGTERM or Ctrl-C: only the checkpoint was
+        written; continue with ``resume=True``), ``first_action`` (env 0's first training
+        action, a determinism fingerprint; every env's is in ``checkpoint/state.json``),
+        ``note`` (what a resume found, or None) and ``curve`` (the learning-curve rows).
     """
-    with user_input():  # every input checked before the run allocates anything
+    t_start = time.perf_counter()
+    with user_input():  # every input checked before the run allocates or removes anything
         check_config(cfg)
         out = Path(cfg.out)
         ckpt = out / CHECKPOINT_DIR
-        t_start = time.perf_counter()
-
         if cfg.resume:
             if not (ckpt / CHECKPOINT_STATE).is_file():
                 raise FileNotFoundError(
-                    f"resume=True but {str(ckpt / CHECKPOINT_STATE)!r} does not exist: no "
+                    f"resume=True but {str(ckpt / 'state.json')!r} does not exist: no "
                     f"checkpoint to resume in {str(out)!r} (train without --resume first)"
                 )
-            state = read_checkpoint_state(ckpt)
-            if state.get("env_id") != cfg.env_id:
-                raise ValueError(
-                    f"checkpoint in {str(ckpt)!r} is for env id {state.get('env_id')!r}, "
-                    f"got env_id={cfg.env_id!r}"
-                )
-            hp = state["hyperparams"]
-            seed = int(state["seed"])
-            if cfg.total_timesteps is not None:
-                hp["total_timesteps"] = int(cfg.total_timesteps)
-            if cfg.eval_freq is not None:
-                hp["eval_freq"] = int(cfg.eval_freq)
+            state = read_checkpoint_state(ckpt, legacy_ok=cfg.allow_pickle)
+            hp, seed = resume_settings(cfg, state, repr(str(ckpt / CHECKPOINT_STATE)))
             done = int(state["num_timesteps"])
             wall_before = float(state.get("wall_time_s", 0.0))
             curve = [r for r in read_curve(out / CURVE_FILE) if r["timesteps"] <= done]
@@ -400,23 +401,37 @@ def train(cfg: TrainConfig) -> dict:
             for name in ("total_timesteps", "n_envs", "eval_freq"):
                 if getattr(cfg, name) is not None:
                     hp[name] = getattr(cfg, name)
-            seed = int(cfg.seed)
+            seed = 0 if cfg.seed is None else int(cfg.seed)
             done, wall_before, curve = 0, 0.0, []
         check_hyperparams(cfg.env_id, hp)
+        if cfg.resume:
+            if done >= int(hp["total_timesteps"]):
+                return finished_run(out, state, hp, t_start)
+            stats, params = load_checkpoint(ckpt, state, allow_pickle=cfg.allow_pickle)
+        else:
+            found = previous_run(out)
+            if found is not None and not cfg.overwrite:
+                raise UsageError(
+                    f"--out {str(out)!r} holds {found}: continue it with --resume, replace it "
+                    "with --overwrite, or train into another --out folder"
+                )
         out.mkdir(parents=True, exist_ok=True)
-        if not cfg.resume:
-            _clear_previous_run(out)
 
     torch.set_num_threads(int(cfg.torch_threads))
 
-    run = _Run(cfg, hp, out, wall_before, curve)
+    run = _Run(cfg, hp, seed, out, wall_before, curve)
     venv = make_train_env(cfg.env_id, hp["n_envs"], hp)
     try:
         if cfg.resume:
-            vecnorm = load_stats(ckpt / state["vecnormalize"])
-            vecnorm.set_venv(venv)
-            model = load_model(ckpt / state["model"], env=vecnorm, tensorboard_log=str(out / "tb"))
+            if isinstance(stats, VecNormalize):  # a pickle of the format before
+                stats.set_venv(venv)
+                vecnorm = stats
+            else:
+                vecnorm = stats.vecnormalize(venv)
+            model = _new_model(hp, vecnorm, seed, out)
+            restore_model(model, params, state, repr(str(ckpt / state["model"])))
             run.first_actions = state.get("first_actions")
+            run.checkpoint_steps = done
             # new draws for the resumed part (the env RNG states are not checkpointed), still
             # a function of (seed, step) only
             model.set_random_seed(seed + done)
@@ -425,18 +440,9 @@ def train(cfg: TrainConfig) -> dict:
             norm = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, **hp["normalize"]}
             norm.setdefault("gamma", hp.get("gamma", 0.99))
             vecnorm = VecNormalize(venv, **norm)
-            model = PPO(
-                hp["policy"],
-                vecnorm,
-                seed=seed,
-                device="cpu",
-                verbose=0,
-                tensorboard_log=str(out / "tb"),
-                **ppo_kwargs(hp),
-            )
-            # saved in model.zip with the weights: the agent that loads it holds its actions
-            model.action_repeat = int(hp["action_repeat"])
+            model = _new_model(hp, vecnorm, seed, out)
             model.env.seed(train_env_seed(seed))  # PPO seeded them seed + i: move off eval seeds
+            clear_previous_run(out)  # --overwrite: every input checked, the new model built
         config = {
             "train_config": dataclasses.asdict(cfg) | {"out": str(cfg.out)},
             "hyperparams": hp,
@@ -449,51 +455,46 @@ def train(cfg: TrainConfig) -> dict:
 
         remaining = int(hp["total_timesteps"]) - env_steps(model)
         interrupted = False
-        if remaining > 0:
-            callback = _TrainingCallback(run, hp["eval_freq"], cfg.progress)
-            decisions = -(-remaining // int(hp["action_repeat"]))
-            with _StopOnSignal(run):
-                try:
-                    model.learn(
-                        decisions,
-                        callback=callback,
-                        reset_num_timesteps=not cfg.resume,
-                        progress_bar=False,  # the callback's Progress: a bar, or log lines
-                        tb_log_name="PPO",
-                    )
-                except KeyboardInterrupt:
-                    run.stop_requested = True
-            interrupted = run.stop_requested
+        with _StopOnSignal(run):
+            try:
+                callback = _TrainingCallback(run, hp["eval_freq"], cfg.progress)
+                model.learn(
+                    -(-remaining // int(hp["action_repeat"])),  # decisions
+                    callback=callback,
+                    reset_num_timesteps=not cfg.resume,
+                    progress_bar=False,  # the callback's Progress: a bar, or log lines
+                    tb_log_name="PPO",
+                )
+                interrupted = run.stopped
+                if not interrupted:
+                    evaluate_and_checkpoint(run, model)
+                    publish_policy(ckpt, out)
+            except KeyboardInterrupt:  # a second Ctrl-C: the last checkpoint stands
+                interrupted = True
         if interrupted:
-            save_checkpoint(ckpt, model, vecnorm, run.state())
+            steps = run.checkpoint_steps
             print(
-                f"training interrupted at {env_steps(model)} steps; checkpoint in "
-                f"{ckpt}; continue with --resume",
+                f"training interrupted; the checkpoint in {ckpt} holds {steps} steps: "
+                "continue with --resume"
+                if steps is not None
+                else "training interrupted before its first checkpoint: nothing to resume",
                 file=sys.stderr,
             )
-        else:
-            evaluate_and_checkpoint(run, model)
-            save_policy(out, model, vecnorm)
     finally:
         run.close()
         venv.close()
 
     wall = time.perf_counter() - t_start
-    steps_run = env_steps(model) - done
+    total = env_steps(model) if not interrupted else (run.checkpoint_steps or done)
     return {
-        "out": str(out),
-        "model": str(out / MODEL_FILE),
-        "vecnormalize": str(out / STATS_FILE),
-        "config": str(out / CONFIG_FILE),
-        "curve_csv": str(out / CURVE_FILE),
-        "best": str(out / BEST_DIR),
-        "checkpoint": str(ckpt),
-        "num_timesteps": env_steps(model),
-        "timesteps_this_run": steps_run,
+        **run_paths(out),
+        "num_timesteps": total,
+        "timesteps_this_run": total - done,
         "wall_time_s": round(wall, 2),
         "total_wall_time_s": round(run.wall(), 2),
-        "steps_per_s": round(steps_run / wall, 1) if wall > 0 else None,
+        "steps_per_s": round((total - done) / wall, 1) if wall > 0 else None,
         "interrupted": interrupted,
         "first_action": None if run.first_actions is None else run.first_actions[0],
+        "note": None,
         "curve": run.curve,
     }

@@ -14,10 +14,28 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import CAPACITIES
+from .params import CAPACITIES, CaudalFinParams, DorsalFinParams
 from .validation import integer, real
 
-__all__ = ["Actuator", "IdealActuator", "normalize", "denormalize", "check_capacities"]
+__all__ = [
+    "Actuator",
+    "IdealActuator",
+    "normalize",
+    "denormalize",
+    "check_capacities",
+    "check_fin_params",
+]
+
+
+def check_fin_params(caudal, dorsal) -> None:
+    """TypeError unless ``caudal`` and ``dorsal`` are the fin parameter classes (every fin
+    model's constructor takes them)."""
+    for name, value, cls in (
+        ("caudal", caudal, CaudalFinParams),
+        ("dorsal", dorsal, DorsalFinParams),
+    ):
+        if not isinstance(value, cls):
+            raise TypeError(f"{name} must be {cls.__name__}, got {type(value).__name__}")
 
 
 def check_capacities(capacities) -> np.ndarray:

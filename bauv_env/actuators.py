@@ -8,75 +8,69 @@ What the vehicle receives depends on the mode:
 ``"ideal"``
     tau = clip(a) * capacities on every hull sub-step: the paper's idealisation, no state.
 ``"fins"`` (the default)
-    The biomimetic fins of docs/model.md §7.4, cycle-averaged. Each channel is a flapping foil
-    in pure heave at its fin's maximum frequency f_max (caudal 5.27 Hz; dorsal and heave pairs
-    6 Hz):
+    Fins inside their physics (docs/model.md §7.4, §7.7), cycle-averaged:
 
-    * tau_X: the caudal fin (:mod:`bauv_env.fins`);
-    * tau_Y: the dorsal pair's common-mode (sway) stroke, n_fins fins;
-    * tau_Z: the heave pair, a horizontal copy of the dorsal pair (docs/model.md §7.2);
-    * tau_N: the dorsal pair's differential (yaw) stroke times ``yaw_lever_arm``
-      (the modelling choice [A] of :mod:`bauv_env.fins`).
+    * tau_X: the caudal fin (forward, or vectored reverse thrust at ``reverse_thrust_ratio``);
+    * tau_Y and tau_N: the dorsal pair. Each fin's stroke is vectored; the pair delivers
+      (tau_Y / cap_Y, tau_N / cap_N) anywhere in the unit disc (the lateral components add,
+      the fore-aft ones at -+ ``yaw_lever_arm`` make the moment); a demand outside it is
+      scaled back onto the circle (docs/model.md §7.2);
+    * tau_Z: the heave pair, a horizontal copy of the dorsal pair.
 
-    Garrick's mean thrust of a heaving foil is T = pi rho b s_p omega^2 h0^2 |C(k)|^2: it
-    depends on the motion through f h0 and on the inflow through k = omega b / U only, so at
-    the fixed f = f_max the heave amplitude h0 is the one control. Each channel has an
-    amplitude limit h0_max, the amplitude that makes the nominal capacity at the nominal
-    condition (U = 2.57 m/s, the paper's cruise): 0.0720 m for the caudal fin (100 N),
-    0.0491 m for each dorsal fin (sway, 50 N), 0.0491 m for each heave fin (50 N) and
-    0.0174 m for the yaw stroke (1 N m). The channel's force at amplitude fraction
-    A = h0 / h0_max is then
+    Each fin flaps with the stroke of its envelope (:mod:`bauv_env.fin_kinematics`): at each
+    inflow speed the heave-pitch stroke of most mean thrust with the peak effective angle of
+    attack <= ``alpha_max`` (20 deg), the drive force and moment within the paper's
+    F_a = 127 N and tau_a = 10.16 N m (caudal; dorsal scaled by area), heave <= 0.75 chord,
+    pitch <= 45 deg and, where Garrick's linear theory gives the thrust (|u_r| >= 2 m/s),
+    Strouhal <= 0.6; below 2 m/s a nonlinear quasi-steady blade-element model with the
+    momentum-theory inflow gives it. The capacity is tabulated against |u_r| (shipped with the
+    package, :mod:`bauv_env.fin_tables`): caudal 41.9 N at rest, 62.4 N at 1 m/s, 38.3 N at
+    2 m/s, 60.4 N at the 2.57 m/s cruise (docs/model.md §7.7). A channel's demand d (the
+    fraction of its present capacity the command asks for, |d| <= 1) is made by the stroke
+    scaled so that its mean force is d times the capacity: the signed amplitude fraction
+    A = sqrt(|d|) (the state) follows its target with the first-order lag T_a =
+    amplitude_lag_cycles / f_max, and the force is capacity(|u_r|) A|A|.
+    ``FinActuator.operating_point`` gives each fin's kinematics and loads.
+``"fins-resolved"``
+    The same strokes, with the force on each hull sub-step the sub-step mean of the stroke's
+    instantaneous thrust (Garrick's mean and second harmonic, or the quasi-steady waveform),
+    the flapping phases in the state (docs/model.md §7.5).
+``"fins-linear"``, ``"fins-linear-resolved"``
+    The previous default, kept so that results can be compared (docs/model.md §7.6): each
+    channel a foil in pure heave at f_max, Garrick's thrust at any amplitude,
 
         tau = capacity_nom * r(U) * A |A|,   r(U) = |C(k(U))|^2 / |C(k(U_nom))|^2,
 
-    and its capacity at speed U is min(capacity_nom, capacity_nom * r(U)). Because C -> 1/2
-    as k -> inf (Garrick's static thrust), r stays above 0.84 (caudal) and 0.70 (dorsal) at
-    low speed instead of falling to zero: at |u_r| <= 0.3 m/s (min_inflow) the capacities are
-    84.0 N, 35.4 N, 35.4 N and 0.707 N m; at 1 m/s 87.0 N, 38.7 N, 38.7 N and 0.774 N m.
-    Above the nominal speed the drive limits the force to its nominal value, so the amplitude
-    is limited to A <= 1/sqrt(r).
+    with h0_max making the nominal capacity at the paper's cruise U_nom = 2.57 m/s
+    (0.0720 m caudal, 0.0491 m per dorsal fin), capacity min(1, r) times nominal (84.0 N,
+    35.4 N, 35.4 N, 0.707 N m at |u_r| <= 0.3 m/s, the clamp ``min_inflow``). Sway and yaw are
+    independent strokes. Outside what the theory and the paper's actuators allow: at nominal
+    capacity the caudal fin's angle of attack is about 53 deg and its drive force about 521 N.
+    ``"fins-linear-resolved"`` integrates the 3rd-order Theodorsen filter driven by the
+    downwash h'(t) (RK4) and averages Garrick's instantaneous pure-heave thrust over each hull
+    sub-step.
 
-    The amplitude fraction A (the state) follows its command with the fin's own dynamics, a
-    first-order lag of time constant T_a = amplitude_lag_cycles / f_max (one flapping
-    period, 0.19 s caudal and 0.17 s dorsal, about 0.2 s; docs/model.md §7.4), integrated exactly
-    over every hull sub-step. A is signed: the sign is the direction the stroke is vectored
-    (for tau_X, negative is reverse thrust, ``CaudalFinParams.reverse_thrust_ratio`` times the
-    forward force at the same amplitude). A sign change therefore passes through A = 0: the
-    force never jumps. The force during a hull sub-step is that of A at the sub-step's
-    midpoint. The speed factor r(U) is tabulated at construction (np.interp in step).
-``"fins-resolved"``
-    The same amplitude dynamics, but the force on each hull sub-step is the time-resolved
-    Garrick force of the foil(s), T(t) = s_p pi rho b sigma(t)^2 with sigma = sqrt(2) y_f, y_f
-    the output of the 3rd-order Theodorsen filter driven by the downwash h'(t), integrated by
-    RK4 at sub-steps of the flapping period and averaged (Simpson) over each hull sub-step.
-    The flapping phases and the filter states are part of the actuator state. For pure heave the
-    force ripples between 0 and twice its mean at twice the flapping frequency (each half-stroke
-    pushes); its mean over whole cycles agrees with ``"fins"`` to the accuracy of the
-    Theodorsen fit (|C_fit|^2 / |C|^2 - 1 is at most 1.1 %, at k ~ 0.45). Instantaneous
-    forces exceed the (cycle-mean) capacity by the ripple, up to 2x.
-
-The fins use |u_r|, the relative surge speed, clamped below at the fin's ``min_inflow`` (the
-theory is invalid at very large k, docs/model.md §11, D12) and above at 25 m/s (the tables' end; the
-vehicle cruises at 2.57 m/s, and the capacity is the nominal one long before). The fins'
-oscillating lateral lift (zero mean) is not applied to the hull.
+The fins' oscillating lateral lift (zero mean) is not applied to the hull.
 
 Where each piece lives: the interface, the normalisation and ``"ideal"`` in
-:mod:`bauv_env.actuator_base`; the fin channel kernels, ``"fins"`` and ``"fins-resolved"`` in
-:mod:`bauv_env.fin_actuators` (Garrick's gain from :mod:`bauv_env.fins`, the filter's RK4
-from :mod:`bauv_env.theodorsen`); this module builds them (:func:`make_actuator`) and
-re-exports them. Every function returns new arrays and never mutates its inputs.
+:mod:`bauv_env.actuator_base`; ``"fins"`` and ``"fins-resolved"`` in
+:mod:`bauv_env.fin_actuators` (their strokes in :mod:`bauv_env.fin_kinematics`, the tables in
+:mod:`bauv_env.fin_tables`, the kinematics behind a table value in
+:mod:`bauv_env.fin_operating_point`); the linear modes in :mod:`bauv_env.fin_linear_actuators`
+(Garrick's gain from :mod:`bauv_env.fins`, the filter's RK4 from :mod:`bauv_env.theodorsen`);
+this module builds them (:func:`make_actuator`) and re-exports them. Every function returns new
+arrays and never mutates its inputs.
 """
 
 from __future__ import annotations
 
-from .actuator_base import Actuator, IdealActuator, denormalize, normalize
-from .fin_actuators import (
-    _DEFAULT_CAUDAL,
-    _DEFAULT_DORSAL,
+from .actuator_base import Actuator, IdealActuator, check_fin_params, denormalize, normalize
+from .fin_actuators import _DEFAULT_CAUDAL, _DEFAULT_DORSAL, FinActuator, ResolvedFinActuator
+from .fin_linear_actuators import (
     MAX_INFLOW,
     NOMINAL_INFLOW,
-    FinActuator,
-    ResolvedFinActuator,
+    LinearFinActuator,
+    LinearResolvedFinActuator,
 )
 from .params import CAPACITIES, CaudalFinParams, DorsalFinParams
 from .validation import choice
@@ -89,6 +83,8 @@ __all__ = [
     "IdealActuator",
     "FinActuator",
     "ResolvedFinActuator",
+    "LinearFinActuator",
+    "LinearResolvedFinActuator",
     "make_actuator",
     "ACTUATOR_CLASSES",
     "normalize",
@@ -101,6 +97,8 @@ ACTUATOR_CLASSES: dict[str, type[Actuator]] = {
     "fins": FinActuator,
     "ideal": IdealActuator,
     "fins-resolved": ResolvedFinActuator,
+    "fins-linear": LinearFinActuator,
+    "fins-linear-resolved": LinearResolvedFinActuator,
 }
 ACTUATOR_MODES = tuple(ACTUATOR_CLASSES)
 
@@ -119,7 +117,7 @@ def make_actuator(
 
     Parameters
     ----------
-    mode : {"fins", "ideal", "fins-resolved"}
+    mode : {"fins", "ideal", "fins-resolved", "fins-linear", "fins-linear-resolved"}
         See the module docstring.
     caudal : CaudalFinParams, optional
         The caudal fin (tau_X).
@@ -149,12 +147,7 @@ def make_actuator(
         raise TypeError(f"mode must be a str, one of {ACTUATOR_MODES}, got {mode!r}")
     choice("mode", mode, ACTUATOR_MODES)
     if mode == "ideal":
-        for name, value, cls in (
-            ("caudal", caudal, CaudalFinParams),
-            ("dorsal", dorsal, DorsalFinParams),
-        ):
-            if not isinstance(value, cls):
-                raise TypeError(f"{name} must be {cls.__name__}, got {type(value).__name__}")
+        check_fin_params(caudal, dorsal)
         return IdealActuator(capacities=capacities, dt=dt, substeps=substeps)
     return ACTUATOR_CLASSES[mode](
         caudal=caudal, dorsal=dorsal, rho=rho, capacities=capacities, dt=dt, substeps=substeps

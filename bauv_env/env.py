@@ -42,10 +42,12 @@ class BAUVEnv(gym.Env):
     ``Box(-1, 1, (4,), float32)``: the normalised generalized force command
     [tau_X, tau_Y, tau_Z, tau_N] / [100 N, 50 N, 50 N, 1 N m]. Out-of-range values are clipped;
     NaN, inf or a wrong shape raise ``ValueError``. With ``actuator="fins"`` (default) the fins
-    turn the command into flapping kinematics and deliver the force they can make at the present
-    inflow speed, following the command with their own dynamics; ``"ideal"`` delivers the
-    clipped command at once (the paper's idealisation); ``"fins-resolved"`` integrates the foils
-    through their flapping cycle (force ripple included).
+    turn the command into heave-pitch strokes inside their physics (stall angle, the paper's
+    drive force and moment; docs/model.md §7.4) and deliver the force they can make at the
+    present inflow speed, following the command with their own dynamics; sway and yaw share
+    the dorsal strokes. ``"ideal"`` delivers the clipped command at once (the paper's
+    idealisation); ``"fins-resolved"`` adds the strokes' force ripple; ``"fins-linear"`` and
+    ``"fins-linear-resolved"`` are the previous pure-heave fins, kept for comparison.
 
     ## Observation Space
 
@@ -85,18 +87,19 @@ class BAUVEnv(gym.Env):
     ## Episode End
 
     Truncation after one period of the reference (the registry's ``max_episode_steps``:
-    83.8 s lemniscate, 41.9 s helix, 60 s step). Termination only for physical failure: the
+    100.5 s lemniscate, 41.9 s helix, 60 s step). Termination only for physical failure: the
     position error exceeds ``max_error`` (20 m by default) or the state is not finite.
 
     ## Arguments
 
     ``trajectory`` ("lemniscate", "paper_literal", "helix", "circle", "step", or a callable
-    t -> (position, velocity, acceleration)), ``actuator`` ("fins", "ideal", "fins-resolved"),
-    ``current`` ("none", "constant", "gauss-markov"), ``amplitude`` (m), ``omega`` (rad/s),
-    ``dt`` (s, default 0.05), ``observe_current`` (default True), ``render_mode``
-    ("human", "rgb_array"), ``n_preview``, ``preview_horizon`` (s), ``random_offset`` (m),
-    ``start`` ("rest", "on_reference"), ``munk``, ``linear``, ``max_error`` (m), and the frozen
-    parameter objects ``hull``, ``caudal``, ``dorsal``, ``current_params``, ``reward``.
+    t -> (position, velocity, acceleration)), ``actuator`` ("fins", "ideal", "fins-resolved",
+    "fins-linear", "fins-linear-resolved"), ``current`` ("none", "constant", "gauss-markov"),
+    ``amplitude`` (m), ``omega`` (rad/s), ``dt`` (s, default 0.05), ``observe_current``
+    (default True), ``render_mode`` ("human", "rgb_array"), ``n_preview``, ``preview_horizon``
+    (s), ``random_offset`` (m), ``start`` ("rest", "on_reference"), ``munk``, ``linear``,
+    ``max_error`` (m), and the frozen parameter objects ``hull``, ``caudal``, ``dorsal``,
+    ``current_params``, ``reward``.
     Overriding ``omega`` or ``dt`` changes the period: use ``bauv_env.make`` (or pass
     ``max_episode_steps``) so truncation stays at one period.
 

@@ -1,13 +1,15 @@
-"""The biomimetic fin actuator modes: one fin channel's kernels and the two fin classes.
+"""The default fin actuators: the constrained fin envelope, cycle-averaged and time-resolved.
 
-:class:`FinActuator` (mode ``"fins"``) is the cycle-averaged fin of docs/model.md §7.4 and
-:class:`ResolvedFinActuator` (``"fins-resolved"``) integrates the foils through the flapping
-cycle; :mod:`bauv_env.actuators` describes both modes' physics. One channel's amplitude
-dynamics and force (:func:`speed_limits`, :func:`amplitude_target`, :func:`fin_channel`) are
-written once for Python floats (one vehicle) and numpy arrays (any batch), so the single env
-and the vector env produce the same bits (see :mod:`bauv_env.elementwise`).
+Modes ``"fins"`` (:class:`FinActuator`) and ``"fins-resolved"`` (:class:`ResolvedFinActuator`);
+:mod:`bauv_env.actuators` describes their physics and docs/model.md §7.4-§7.5 derives it. Each
+fin flaps at the stroke of its envelope (:mod:`bauv_env.fin_kinematics`): the heave-pitch
+stroke of most mean thrust inside the stall limit, the paper's drive force and moment, the
+stroke and Strouhal limits, at the present inflow speed. A channel's command scales that stroke.
 
-Every function returns new arrays and never mutates its inputs.
+One channel's target and lagged force (:func:`channel_targets`, :func:`lagged_forces`) are
+written once for Python floats (one vehicle) and numpy arrays (any batch), so that the single
+env and the vector env produce the same bits (see :mod:`bauv_env.elementwise`). Every function
+returns new arrays and never mutates its inputs.
 """
 
 from __future__ import annotations
@@ -16,111 +18,102 @@ import math
 
 import numpy as np
 
-from .actuator_base import Actuator, as_float_array
+from .actuator_base import Actuator, as_float_array, check_fin_params
 from .elementwise import ARRAY, SCALAR, interp_scalar, interp_slopes
-from .fins import pure_heave_gain
+from .fin_kinematics import fin_envelope
 from .params import CAPACITIES, CaudalFinParams, DorsalFinParams
-from .theodorsen import FIT_DENOMINATOR, filter_output, integrate_filter, theodorsen
 from .validation import real
 
-__all__ = [
-    "NOMINAL_INFLOW",
-    "MAX_INFLOW",
-    "FinActuator",
-    "ResolvedFinActuator",
-    "speed_limits",
-    "amplitude_target",
-    "fin_channel",
-]
-
-# m/s, the paper's cruise speed at tau_X = 100 N (§2.4.1): the condition at which the fins make
-# exactly their nominal capacities (docs/model.md §6.5: "100 N needs h0 = 0.0720 m").
-NOMINAL_INFLOW = 2.57
-# m/s, upper end of the fin tables; faster inflow is treated as this speed (bauv_env.actuators).
-MAX_INFLOW = 25.0
+__all__ = ["FinActuator", "ResolvedFinActuator", "channel_targets", "lagged_forces"]
 
 _DEFAULT_CAUDAL = CaudalFinParams()
 _DEFAULT_DORSAL = DorsalFinParams()
-# Fit poles in s_bar: the fastest sets the RK4 step bound of "fins-resolved".
-_FIT_FASTEST_POLE = float(np.max(np.abs(np.roots(FIT_DENOMINATOR))))
+# N: a capacity below this is treated as this, so that a fin that can make nothing gets a
+# full-stroke target (and 0 N) instead of a division by zero.
+_TINY_CAPACITY = 1e-12
 
 
-# ----------------------------------------------------------------------------- fin kernels
+def channel_targets(command, cap_x, cap_d, nominal, fins, inv_reverse, ops):
+    """(channel capacities, amplitude targets) of the 4 channels at one inflow speed.
 
-# One channel's amplitude dynamics and force, written once for Python floats (ops=SCALAR, one
-# vehicle) and numpy arrays (ops=ARRAY: any batch, per-channel constants broadcast), so that
-# the single env and the vector env produce the same bits (see bauv_env.elementwise).
+    ``command`` holds the 4 normalised commands, ``cap_x`` the caudal fin's capacity and
+    ``cap_d`` one dorsal fin's (N, from the envelope at |u_r|), ``nominal`` the nominal
+    capacities tau_nom (a command of 1 asks for these), ``fins`` = (n_fins, n_fins * lever)
+    and ``inv_reverse`` 1 / reverse_thrust_ratio of the caudal fin (0: no reverse stroke;
+    None: symmetric).
 
-
-def speed_limits(ratio, ops):
-    """(limit, capped ratio) of a fin at speed factor r = ``ratio``.
-
-    ``limit`` is the drive's cap on |A|: above the nominal speed (r > 1) the force would exceed
-    nominal, so A <= 1/sqrt(r); below it the cap is the full stroke, 1. The capacity there is
-    min(1, r) times the nominal one: ``capped ratio`` = min(1, r).
+    Each channel's demand is the fraction d of its present capacity that the command asks for;
+    the amplitude target is sqrt(|d|), signed as d, because the mean force is quadratic in the
+    stroke (docs/model.md §7.4). tau_X and tau_Z are clipped to |d| <= 1. Sway and yaw come
+    from the same two dorsal strokes (docs/model.md §7.2): each fin delivers the vector
+    (d_Y, d_N) times its capacity, so the pair can deliver any (d_Y, d_N) in the unit disc; a
+    demand outside it is scaled back onto the circle, the nearest achievable pair in these
+    normalised units.
     """
-    return ops.sqrt(ops.minimum(1.0, 1.0 / ratio)), ops.minimum(ratio, 1.0)
-
-
-def amplitude_target(amp, command, ratio, limit, inv_reverse, ops):
-    """(a0, target) of the signed amplitude fraction A of a fin channel.
-
-    ``amp`` is the present A, ``command`` the normalised force command in [-1, 1], ``ratio``
-    the speed factor r(U), ``limit`` from :func:`speed_limits`, and ``inv_reverse``
-    1 / reverse_thrust_ratio (0: no reverse stroke; None: a symmetric fin). ``a0`` is the
-    present A within the limit, ``target`` the A that makes the commanded force:
-    A|A| r cap_nom (g for reverse) = c cap_nom, so |A| = sqrt(|c| / (g r)), signed as c.
-    """
-    a0 = ops.clip(amp, -limit, limit)
-    magnitude = abs(command) / ratio  # abs() is np.absolute on arrays
+    c0, c1, c2, c3 = command
+    n, n_lever = fins
+    cx = ops.maximum(cap_x, _TINY_CAPACITY)
+    cd = ops.maximum(cap_d, _TINY_CAPACITY)
+    caps = (cx, n * cd, n * cd, n_lever * cd)
+    dx = c0 * nominal[0] / cx
     if inv_reverse is not None:
-        magnitude = magnitude * ops.where(command < 0, inv_reverse, 1.0)
-    return a0, ops.copysign(ops.minimum(ops.sqrt(magnitude), limit), command)
+        dx = dx * ops.where(c0 < 0, inv_reverse, 1.0)
+    dx = ops.clip(dx, -1.0, 1.0)
+    dz = ops.clip(c2 * nominal[2] / caps[2], -1.0, 1.0)
+    dy = c1 * nominal[1] / caps[1]
+    dn = c3 * nominal[3] / caps[3]
+    # 1 / max(|d|, 1): exactly 1 inside the disc (sqrt(1) = 1), so the pair is left as asked.
+    shrink = 1.0 / ops.sqrt(ops.maximum(dy * dy + dn * dn, 1.0))
+    dy, dn = dy * shrink, dn * shrink
+    sqrt, copysign = ops.sqrt, ops.copysign
+    targets = (
+        copysign(sqrt(abs(dx)), dx),
+        copysign(sqrt(abs(dy)), dy),
+        copysign(sqrt(abs(dz)), dz),
+        copysign(sqrt(abs(dn)), dn),
+    )
+    return caps, targets
 
 
-def fin_channel(
-    amp, command, ratio, limits, capacity, reverse, inv_reverse, decay_end, decay_mids, ops
-):
-    """One control step of a fin channel: (new amplitude fraction, [force on each sub-step]).
+def lagged_forces(a0, target, gain, reverse, decay_end, decay_mids, ops):
+    """One channel over a control step: (new amplitude fraction, [force on each sub-step]).
 
-    ``limits`` is :func:`speed_limits` of ``ratio``. The amplitude fraction A follows its
-    target with the exact first-order lag: ``decay_end`` = exp(-dt / T_a) and ``decay_mids``
-    exp(-t_j / T_a) at each hull sub-step's midpoint t_j. The force on a sub-step is the
-    cycle-mean force at the midpoint amplitude, tau = capacity r A|A|, times ``reverse`` (the
-    reverse-stroke ratio; None: a symmetric fin) for A < 0. A <= limit already bounds it by
-    the capacity min(1, r) capacity; the clip removes rounding excess. ``capacity`` is the
-    nominal capacity (N, or N m for yaw).
+    The signed amplitude fraction A follows its target with the exact first-order lag
+    (``decay_end`` = exp(-dt / T_a), ``decay_mids`` exp(-t_j / T_a) at the hull sub-steps'
+    midpoints); the force on a sub-step is ``gain`` A|A| at the midpoint, times ``reverse``
+    (None: symmetric) where A < 0. |A| <= 1 throughout (a convex combination of values in
+    [-1, 1]), so the force is within the capacity ``gain``.
     """
-    limit, capped = limits
-    a0, target = amplitude_target(amp, command, ratio, limit, inv_reverse, ops)
     gap = a0 - target
-    gain = capacity * ratio
-    cap = capacity * capped
-    low = -cap if reverse is None else -cap * reverse
     forces = []
     for decay in decay_mids:
         a = target + gap * decay
         force = gain * (a * abs(a))
         if reverse is not None:
             force = force * ops.where(a < 0, reverse, 1.0)
-        forces.append(ops.clip(force, low, cap))
+        forces.append(force)
     return target + gap * decay_end, forces
 
 
 class FinActuator(Actuator):
-    """Cycle-averaged biomimetic fins (mode ``"fins"``; the physics: :mod:`bauv_env.actuators`).
+    """Fins inside their physics, cycle-averaged (mode ``"fins"``; :mod:`bauv_env.actuators`).
 
-    State (4,): the signed amplitude fractions A = h0 / h0_max of the caudal stroke, the
-    dorsal sway stroke, the heave-pair stroke and the dorsal yaw stroke (dimensionless).
+    State (4,): the signed amplitude fractions A of the caudal stroke, the dorsal pair's sway
+    and yaw components and the heave pair's stroke (dimensionless, |A| <= 1; the pair's force
+    fractions (A_Y|A_Y|, A_N|A_N|) stay in the unit disc).
+
+    :meth:`operating_point` returns, for a command and an inflow speed, each fin's stroke
+    (frequency Hz, heave amplitude m, pitch amplitude rad, heave-pitch phase rad, pivot a,
+    semichord m, span m), its peak effective angle of attack (rad), peak drive force (N) and
+    moment (N m), mean power (W) and the mean force it delivers (N), the mean thrust of those
+    kinematics (Garrick's above the hand-over speed, the quasi-steady model's below).
 
     Attributes
     ----------
-    amplitude_limits : numpy.ndarray, shape (4,)
-        h0_max per channel, m (the amplitude of one fin of the pair).
-    frequencies : numpy.ndarray, shape (4,)
-        Flapping frequency per channel (the fin's f_max), Hz.
+    caudal_envelope, dorsal_envelope : bauv_env.fin_kinematics.FinEnvelope
+        The fins' best strokes against inflow speed (one dorsal fin; the heave fins are copies).
     time_constants : numpy.ndarray, shape (4,)
-        Amplitude lag T_a per channel, s.
+        Amplitude lag T_a per channel, s (amplitude_lag_cycles / f_max).
     """
 
     mode = "fins"
@@ -137,126 +130,83 @@ class FinActuator(Actuator):
         substeps: int,
     ):
         super().__init__(capacities=capacities, dt=dt, substeps=substeps)
-        if not isinstance(caudal, CaudalFinParams):
-            raise TypeError(f"caudal must be CaudalFinParams, got {type(caudal).__name__}")
-        if not isinstance(dorsal, DorsalFinParams):
-            raise TypeError(f"dorsal must be DorsalFinParams, got {type(dorsal).__name__}")
+        check_fin_params(caudal, dorsal)
+        if dorsal.n_fins % 2:
+            raise ValueError(
+                f"DorsalFinParams.n_fins = {dorsal.n_fins}: the joint sway-yaw allocation of "
+                "mode 'fins' needs as many fins to port as to starboard (an even number)"
+            )
         self.caudal, self.dorsal = caudal, dorsal
         self.rho = real("rho", rho, positive=True)  # kg/m^3
+        self.caudal_envelope = fin_envelope(caudal, self.rho)
+        self.dorsal_envelope = fin_envelope(dorsal, self.rho)
         fins = (caudal, dorsal, dorsal, dorsal)
-        n = dorsal.n_fins
-        # Force per fin-foil force: 1 caudal fin; n fins for sway and heave; n fins at the
-        # lever arm for yaw (fins.pair_mean_force / pair_mean_moment).
-        self._multiplier = np.array([1.0, n, n, n * dorsal.yaw_lever_arm])
-        self.frequencies = np.array([f.f_max for f in fins])
         self.time_constants = np.array([f.amplitude_time_constant for f in fins])
-        self._semichord = np.array([f.semichord for f in fins])
-        self._span = np.array([f.span for f in fins])
-        # Reverse-stroke efficiency: only the caudal fin is asymmetric (its params doc).
-        self._reverse = np.array([caudal.reverse_thrust_ratio, 1.0, 1.0, 1.0])
-        self._symmetric = caudal.reverse_thrust_ratio == 1.0
-        with np.errstate(divide="ignore"):
-            # A ratio of 0 makes the reverse target 0 (no reverse stroke) instead of inf.
-            self._inv_reverse = np.where(self._reverse > 0, 1.0 / self._reverse, 0.0)
-
-        omega = 2.0 * math.pi * self.frequencies
-        c2_nom = np.abs(theodorsen(omega * self._semichord / NOMINAL_INFLOW)) ** 2
-        # Garrick's pure-heave gain of each channel's fin at the nominal speed, N/m^2 (N m/m^2
-        # for yaw, through the multiplier), and the amplitude that makes the nominal capacity.
-        gain_nom = self._multiplier * np.array(
-            [pure_heave_gain(f, self.rho, NOMINAL_INFLOW, f.f_max) for f in fins]
-        )
-        self.amplitude_limits = np.sqrt(self.capacities / gain_nom)
-        # Speed tables r(U) = |C(k)|^2 / |C(k_nom)|^2 for the two fin types (channels 1-3 share
-        # the dorsal fin), each on its own log-spaced grid from its min_inflow to MAX_INFLOW,
-        # so np.interp's end clamping is the inflow clamp. The nominal speed is an exact node
-        # (capacity exactly nominal there); 400 nodes keep the interpolation error < 1e-5.
-        self._grid_c, self._tab_c = self._table(caudal, self.frequencies[0], c2_nom[0])
-        self._grid_d, self._tab_d = self._table(dorsal, self.frequencies[1], c2_nom[1])
-        # The same tables as Python lists, with np.interp's slopes, for one vehicle.
-        self._interp_c = (self._grid_c.tolist(), self._tab_c.tolist())
-        self._interp_c += (interp_slopes(*self._interp_c),)
-        self._interp_d = (self._grid_d.tolist(), self._tab_d.tolist())
-        self._interp_d += (interp_slopes(*self._interp_d),)
-        # Exact lag over the sub-step midpoints and the whole step.
+        n = float(dorsal.n_fins)
+        self._fins = (n, n * dorsal.yaw_lever_arm)
+        rev = caudal.reverse_thrust_ratio
+        self._reverse = None if rev == 1.0 else rev
+        self._inv_reverse = None if rev == 1.0 else (1.0 / rev if rev > 0 else 0.0)
+        self._tables = []
+        for env in (self.caudal_envelope, self.dorsal_envelope):
+            xp, fp = env.speed.tolist(), env.thrust.tolist()
+            self._tables.append((env.speed, env.thrust, (xp, fp, interp_slopes(xp, fp))))
         h = self.dt / self.substeps
         t_mid = (np.arange(self.substeps) + 0.5) * h
         self._decay_mid = np.exp(-np.outer(t_mid, 1.0 / self.time_constants))  # (S, 4)
         self._decay_end = np.exp(-self.dt / self.time_constants)
-        # Per channel, as Python floats: (capacity, reverse, 1/reverse, decay_end, decay_mid's),
-        # the arguments of fin_channel; the reverse factors are None where the channel is
-        # symmetric.
-        self._channels = tuple(
-            (cap, None if rev == 1.0 else rev, None if rev == 1.0 else inv, end, tuple(mid))
-            for cap, rev, inv, end, mid in zip(
-                self._cap,
-                self._reverse.tolist(),
-                self._inv_reverse.tolist(),
-                self._decay_end.tolist(),
-                self._decay_mid.T.tolist(),
-                strict=True,
-            )
+        # Per channel, as Python floats, for one vehicle: (decay_end, decay_mid's).
+        self._decays = tuple(
+            (end, tuple(mid))
+            for end, mid in zip(self._decay_end.tolist(), self._decay_mid.T.tolist(), strict=True)
         )
-        for arr in (self.frequencies, self.time_constants, self.amplitude_limits):
-            arr.setflags(write=False)
-
-    @staticmethod
-    def _table(fin, frequency, c2_nom):
-        lo = min(fin.min_inflow, MAX_INFLOW)
-        grid = np.geomspace(lo, MAX_INFLOW, 400)
-        if lo < NOMINAL_INFLOW < MAX_INFLOW:
-            grid = np.unique(np.append(grid, NOMINAL_INFLOW))
-        k = 2.0 * math.pi * frequency * fin.semichord / grid
-        return grid, np.abs(theodorsen(k)) ** 2 / c2_nom
+        self.time_constants.setflags(write=False)
 
     # -- speed dependence
 
-    def speed_ratio(self, inflow_speed) -> np.ndarray:
-        """r(U) = |C(k)|^2 / |C(k_nom)|^2 per channel, shape (..., 4) (dimensionless)."""
-        u = as_float_array(inflow_speed, "inflow_speed")
-        return self._ratio_of(np.abs(u))
-
-    def _ratio_of(self, speed):
-        """r for |u_r| (already validated); two interpolations (one per fin type)."""
-        rc = np.interp(speed, self._grid_c, self._tab_c)
-        rd = np.interp(speed, self._grid_d, self._tab_d)
-        r = np.empty(np.shape(rc) + (4,))
-        r[..., 0] = rc
-        r[..., 1] = rd
-        r[..., 2] = rd
-        r[..., 3] = rd
-        return r
+    def fin_capacities(self, inflow_speed):
+        """(caudal, one dorsal fin) mean thrust capacity, N, at |inflow_speed| (arrays)."""
+        u = np.abs(as_float_array(inflow_speed, "inflow_speed"))
+        (gx, tx, _), (gd, td, _) = self._tables
+        return np.interp(u, gx, tx), np.interp(u, gd, td)
 
     def capacity(self, inflow_speed) -> np.ndarray:
-        """min(nominal, nominal r(U)) per channel, (..., 4); reverse tau_X is this times
-        ``reverse_thrust_ratio``."""
-        return self.capacities * np.minimum(self.speed_ratio(inflow_speed), 1.0)
+        """Each channel's capacity alone, (..., 4) (N, N, N, N m); reverse tau_X is this times
+        ``reverse_thrust_ratio``, and sway and yaw share the dorsal strokes: the pair delivers
+        (tau_Y / cap_Y)^2 + (tau_N / cap_N)^2 <= 1."""
+        cx, cd = self.fin_capacities(inflow_speed)
+        n, n_lever = self._fins
+        return np.stack([cx, n * cd, n * cd, n_lever * cd], axis=-1)
 
-    # -- the amplitude dynamics shared with "fins-resolved"
+    # -- the step
 
-    def _targets(self, s, c, u, batch):
-        """Return (r, limit, a0, target), each of shape batch + (4,)."""
-        r = self._ratio_of(np.abs(u))
-        limit, _ = speed_limits(r, ARRAY)
-        inv_reverse = None if self._symmetric else self._inv_reverse
-        a0, target = amplitude_target(s[..., :4], c, r, limit, inv_reverse, ARRAY)
-        return r, limit, a0, target
+    def _channels_array(self, s, c, u):
+        (gx, tx, _), (gd, td, _) = self._tables
+        au = np.abs(u)
+        cap_x, cap_d = np.interp(au, gx, tx), np.interp(au, gd, td)
+        command = (c[..., 0], c[..., 1], c[..., 2], c[..., 3])
+        caps, targets = channel_targets(
+            command, cap_x, cap_d, self._cap, self._fins, self._inv_reverse, ARRAY
+        )
+        return caps, targets
 
     def _advance(self, s, c, u, batch):
-        r = self._ratio_of(np.abs(u))
-        new, forces = fin_channel(
-            s[..., :4],
-            c,
-            r,
-            speed_limits(r, ARRAY),
-            self.capacities,
-            None if self._symmetric else self._reverse,
-            None if self._symmetric else self._inv_reverse,
-            self._decay_end,
-            self._decay_mid,  # its rows: one per sub-step
-            ARRAY,
-        )
-        tau_sub = np.stack(forces, axis=-2)
+        caps, targets = self._channels_array(s, c, u)
+        new, forces = [], []
+        for i in range(4):
+            a, f = lagged_forces(
+                s[..., i],
+                targets[i],
+                caps[i],
+                self._reverse if i == 0 else None,
+                self._decay_end[i],
+                self._decay_mid[:, i],
+                ARRAY,
+            )
+            new.append(a)
+            forces.append(np.stack(np.broadcast_arrays(*f), axis=-1))  # (..., S)
+        new = np.stack(np.broadcast_arrays(*new), axis=-1)
+        tau_sub = np.stack(np.broadcast_arrays(*forces), axis=-1)  # (..., S, 4)
         if new.shape != batch + (4,):
             new = np.broadcast_to(new, batch + (4,)).copy()
         if tau_sub.shape != batch + (self.substeps, 4):
@@ -264,92 +214,106 @@ class FinActuator(Actuator):
         return new, tau_sub
 
     def step_components(self, state, command, inflow_speed):
-        # fin_channel on floats, channel by channel (measured ~4x cheaper than step()). A
-        # channel whose reverse ratio is 1 skips the reverse factor, which the array path
-        # multiplies by exactly 1.0: the same bits.
+        # The same kernels on floats (measured several times cheaper than step() for one
+        # vehicle); the array path goes through the same operations: the same bits.
         speed = abs(inflow_speed)
-        r_c = interp_scalar(speed, *self._interp_c)
-        r_d = interp_scalar(speed, *self._interp_d)
-        lim_c, lim_d = speed_limits(r_c, SCALAR), speed_limits(r_d, SCALAR)
-        cx, cy, cz, cn = self._channels
-        new_x, tau_x = fin_channel(state[0], command[0], r_c, lim_c, *cx, SCALAR)
-        new_y, tau_y = fin_channel(state[1], command[1], r_d, lim_d, *cy, SCALAR)
-        new_z, tau_z = fin_channel(state[2], command[2], r_d, lim_d, *cz, SCALAR)
-        new_n, tau_n = fin_channel(state[3], command[3], r_d, lim_d, *cn, SCALAR)
-        return [new_x, new_y, new_z, new_n], list(zip(tau_x, tau_y, tau_z, tau_n, strict=True))
+        cap_x = interp_scalar(speed, *self._tables[0][2])
+        cap_d = interp_scalar(speed, *self._tables[1][2])
+        (kx, ky, kz, kn), (tx, ty, tz, tn) = channel_targets(
+            command, cap_x, cap_d, self._cap, self._fins, self._inv_reverse, SCALAR
+        )
+        (ex, mx), (ey, my), (ez, mz), (en, mn) = self._decays
+        ax, fx = lagged_forces(state[0], tx, kx, self._reverse, ex, mx, SCALAR)
+        ay, fy = lagged_forces(state[1], ty, ky, None, ey, my, SCALAR)
+        az, fz = lagged_forces(state[2], tz, kz, None, ez, mz, SCALAR)
+        an, fn = lagged_forces(state[3], tn, kn, None, en, mn, SCALAR)
+        return [ax, ay, az, an], list(zip(fx, fy, fz, fn, strict=True))
+
+    # -- inspection
+
+    def operating_point(self, command, inflow_speed: float) -> dict:
+        """Each fin's stroke and loads once the amplitudes have settled on ``command``.
+
+        ``command`` is a normalised command (4,) and ``inflow_speed`` the relative surge speed
+        u_r (m/s, |u_r| is used). Returns {"caudal", "dorsal_port", "dorsal_starboard",
+        "heave_port", "heave_starboard"}: dicts of floats with ``frequency`` (Hz), ``heave``
+        (m), ``pitch`` (rad), ``phase`` (rad, pitch's first harmonic relative to the heave),
+        ``pivot`` (Theodorsen's a), ``semichord`` and ``span`` (m), ``aoa`` (peak effective
+        angle of attack, rad), ``drive_force`` (N) and ``drive_moment`` (N m) peaks,
+        ``power`` (mean W), ``thrust`` (the mean thrust of these kinematics, N), ``force``
+        (the mean force the actuator delivers through this fin, N: ``thrust``, within the
+        table's interpolation), ``direction`` (rad: 0 along its channel's positive axis,
+        the dorsal fins turned towards surge by the yaw share) and ``regime`` ("garrick" or
+        "quasi-steady"); plus "tau": the delivered [tau_X, tau_Y, tau_Z, tau_N].
+        """
+        from .fin_operating_point import operating_point
+
+        return operating_point(self, command, inflow_speed)
 
 
 class ResolvedFinActuator(FinActuator):
-    """Time-resolved fins (mode ``"fins-resolved"``; the physics: :mod:`bauv_env.actuators`).
+    """The envelope's strokes through the flapping cycle (mode ``"fins-resolved"``).
 
-    State (20,): the 4 amplitude fractions (as ``"fins"``), the 4 flapping phases (rad, in
-    [0, 2 pi)), and the 3 Theodorsen filter states of each of the 4 channels' foils
-    (channel-major: x_f1..3 of tau_X, then of tau_Y, ...; m/s).
+    The same amplitudes as ``"fins"``; the force on each hull sub-step is the mean over that
+    sub-step of the stroke's instantaneous thrust T(t) = A|A| cap(U) [1 + Re sum_n w_n(U)
+    exp(i n phi(t))], w_n = c_n / c_0 the envelope's waveform (FinEnvelope.harmonics: Garrick's
+    mean and 2nd harmonic above the hand-over speed, the quasi-steady stroke's first harmonics
+    below), phi advancing at the stroke's frequency f(U). Cycle means equal ``"fins"``; the
+    waveform is the steady stroke's (the wake's transients after a change of amplitude are
+    not resolved; ``"fins-linear-resolved"`` resolves them for pure heave).
+
+    State (7,): the 4 amplitude fractions (as ``"fins"``) and the flapping phases (rad, in
+    [0, 2 pi)) of the caudal fin, the dorsal pair and the heave pair.
     """
 
     mode = "fins-resolved"
-    state_size = 20
-
-    # One vehicle goes through the array code (the foil integration dominates its cost).
+    state_size = 7
+    # One vehicle goes through the array code.
     step_components = Actuator.step_components
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        h = self.dt / self.substeps
-        # Inner RK4 steps per hull sub-step: even (Simpson), >= 32 per flapping period, and
-        # |lambda h_in| <= 1.5 for the filter's fastest pole at MAX_INFLOW (RK4 is stable
-        # to 2.78).
-        lam = MAX_INFLOW / self._semichord.min() * _FIT_FASTEST_POLE
-        n_in = max(2, math.ceil(h * self.frequencies.max() * 32), math.ceil(h * lam / 1.5))
-        self.inner_steps = n_in + (n_in % 2)
-        self._h_in = h / self.inner_steps
-        n_nodes = 2 * self.substeps * self.inner_steps + 1  # steps, midpoints and ends
-        tau = np.arange(n_nodes) * (0.5 * self._h_in)
-        self._decay_nodes = np.exp(-np.outer(tau, 1.0 / self.time_constants))  # (J, 4)
-        self._omega = 2.0 * math.pi * self.frequencies
-        self._phase_nodes = np.outer(tau, self._omega)  # (J, 4)
-        # T = s_p pi rho b sigma^2 with sigma = sqrt(2) y_f in pure heave, times the pair factor.
-        self._k_force = 2.0 * self._multiplier * math.pi * self.rho * self._semichord * self._span
-        w = np.ones(self.inner_steps + 1)
-        w[1:-1:2], w[2:-1:2] = 4.0, 2.0
-        self._simpson = w / (3.0 * self.inner_steps)
+        self._waves = []
+        for env in (self.caudal_envelope, self.dorsal_envelope):
+            w = env.harmonics[:, 1:] / np.where(env.thrust > 0, env.thrust, np.inf)[:, None]
+            self._waves.append((env.speed, env.frequency, w.real.T.copy(), w.imag.T.copy()))
+        self._orders = np.arange(1, self.caudal_envelope.harmonics.shape[1])
+
+    def _wave(self, which, speed):
+        """(omega rad/s, w_n complex (..., K)) of fin type ``which`` at |u_r| = ``speed``."""
+        grid, freq, wr, wi = self._waves[which]
+        omega = 2.0 * math.pi * np.interp(speed, grid, freq)
+        w = np.stack(
+            [
+                np.interp(speed, grid, r) + 1j * np.interp(speed, grid, i)
+                for r, i in zip(wr, wi, strict=True)
+            ],
+            axis=-1,
+        )
+        return omega, w
 
     def _advance(self, s, c, u, batch):
-        r, limit, a0, target = self._targets(s, c, u, batch)
-        phase0 = np.broadcast_to(s[..., 4:8], batch + (4,))
-        x = np.broadcast_to(s[..., 8:20], batch + (12,)).reshape(batch + (4, 3))
-        # Filter poles scale with U/b (LPV in the inflow speed), per channel.
-        au = np.abs(u)
-        speed = np.empty(au.shape + (4,))
-        speed[..., 0] = np.clip(au, self._grid_c[0], MAX_INFLOW)
-        speed[..., 1:] = np.clip(au, self._grid_d[0], MAX_INFLOW)[..., None]
-        scale = np.broadcast_to(speed / self._semichord, batch + (4,))
-
-        # Prescribed pure-heave kinematics at every RK4 node: h = h0_max |A(t)| sin(phi(t)).
-        gap = (a0 - target)[..., None, :]
-        amp = target[..., None, :] + gap * self._decay_nodes  # (..., J, 4)
-        amp_rate = -gap * self._decay_nodes / self.time_constants
-        sgn = np.sign(amp)
-        mag, mag_rate = np.abs(amp), sgn * amp_rate
-        phi = phase0[..., None, :] + self._phase_nodes
-        q = self.amplitude_limits * (mag_rate * np.sin(phi) + mag * self._omega * np.cos(phi))
-
-        # The filter states at every inner step, (..., n_steps + 1, 4) each, and its output.
-        states = integrate_filter((x[..., 0], x[..., 1], x[..., 2]), q, scale, self._h_in)
-        y_nodes = filter_output(*states, q[..., ::2, :])
-
-        # Instantaneous force at the nodes, in the direction the stroke is vectored.
-        sgn_nodes = sgn[..., ::2, :]
-        g = np.where(sgn_nodes < 0, self._reverse, 1.0)
-        force = sgn_nodes * g * self._k_force * y_nodes**2  # (..., n_steps + 1, 4)
-        # Simpson mean over each hull sub-step (inner_steps intervals, shared end nodes).
-        m = self.inner_steps
-        idx = np.arange(self.substeps)[:, None] * m + np.arange(m + 1)[None, :]
-        tau_sub = np.einsum("...sjc,j->...sc", force[..., idx, :], self._simpson)
-
+        amps, tau_mean = FinActuator._advance(self, s[..., :4], c, u, batch)
+        au = np.abs(np.broadcast_to(u, batch))
+        h = self.dt / self.substeps
         new = np.empty(batch + (self.state_size,))
-        new[..., :4] = amp[..., -1, :]
-        new[..., 4:8] = np.mod(phase0 + self._omega * self.dt, 2.0 * math.pi)
-        x_end = [x_j[..., -1, :] for x_j in states]
-        new[..., 8:20] = np.stack(x_end, axis=-1).reshape(batch + (12,))
-        return new, tau_sub
+        new[..., :4] = amps
+        tau = tau_mean.copy()
+        # Channel -> fin group: caudal 0; sway and yaw the dorsal pair 1; heave the pair 2.
+        for group, which, channels in ((0, 0, (0,)), (1, 1, (1, 3)), (2, 1, (2,))):
+            omega, w = self._wave(which, au)
+            phi0 = np.broadcast_to(s[..., 4 + group], batch)
+            delta = omega * h  # phase swept per sub-step
+            k = self._orders
+            with np.errstate(invalid="ignore", divide="ignore"):
+                # mean of exp(i k phi) over a sub-step: exp(i k phi_start) (e^{ik delta} - 1)
+                # / (i k delta), -> exp(i k phi_start) as delta -> 0.
+                kd = k * delta[..., None]
+                avg = np.where(kd > 0, (np.exp(1j * kd) - 1.0) / (1j * kd), 1.0)
+            for j in range(self.substeps):
+                start = phi0 + j * delta
+                ripple = np.real(np.sum(w * avg * np.exp(1j * k * start[..., None]), axis=-1))
+                for ch in channels:
+                    tau[..., j, ch] = tau_mean[..., j, ch] * (1.0 + ripple)
+            new[..., 4 + group] = np.mod(phi0 + omega * self.dt, 2.0 * math.pi)
+        return new, tau

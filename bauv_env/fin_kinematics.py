@@ -1,30 +1,34 @@
 """Constrained fin kinematics: the largest mean thrust a fin can make inside its physics.
 
-Offline (at actuator construction, cached): for one fin and a grid of inflow speeds, the
-heave-pitch stroke h = h0 sin(wt), alpha = alpha0 sin(wt + phi) (Theodorsen's signs, pivot
-``params.pivot``) that maximises Garrick's mean thrust (:func:`bauv_env.fins.garrick_phasors`)
-subject to
+Offline (the default fins' tables ship with the package, :mod:`bauv_env.fin_tables`; any other
+fin is computed once per process): for one fin and a table of inflow speeds, the stroke of
+most mean thrust subject to
 
-* f <= f_max; h0 <= stroke_ratio c; alpha0 <= pitch_amplitude_max;
-* peak effective angle of attack |Q_hat| / U <= alpha_max, Q = h' + U alpha + b (1/2 - a) alpha'
-  (the three-quarter-chord downwash; harmonic, so its peak is its phasor's modulus);
-* peak heave drive force |F_hat| <= drive_force_max and pitch moment |tau_hat| <=
-  drive_moment_max (inverse dynamics of the foil, the receptance of :mod:`bauv_env.foil`);
-* Strouhal number 2 f h0 / U <= strouhal_max (where Garrick's thrust is backed by data).
+* f <= f_max; heave h0 <= stroke_ratio c; pitch amplitude <= pitch_amplitude_max;
+* peak effective angle of attack <= alpha_max;
+* peak heave drive force <= drive_force_max and pitch moment <= drive_moment_max (inverse
+  dynamics of the foil: its mass, inertia and the aerodynamic loads);
+* in the Garrick regime, Strouhal number 2 f h0 / U <= strouhal_max (where Garrick's thrust is
+  backed by data).
 
-For a stroke *shape* (f, alpha0 / h0, phi) every constraint is linear in h0 and the thrust is
-h0^2 times the shape's unit thrust, so the best h0 of a shape is the smallest of the bounds
+**U >= U_h** (``handover_inflow``, 2 m/s): Garrick. h = h0 sin(wt), alpha = alpha0 sin(wt + phi)
+(Theodorsen's signs, pivot ``params.pivot``), thrust from :func:`bauv_env.fins.garrick_phasors`,
+effective angle |Q_hat| / U with Q = h' + U alpha + b (1/2 - a) alpha' (the three-quarter-chord
+downwash). For a stroke *shape* (f, alpha0 / h0, phi) every limit is linear in h0 and the thrust
+is h0^2 times the shape's unit thrust, so the best h0 of a shape is the smallest of the bounds
 (:func:`shape_capability`); the search is over shapes, on a grid refined twice around its best.
 
-Below ``handover_inflow`` U_h (2 m/s) the capacity is the nonlinear quasi-steady
-(blade-element) model's (:mod:`bauv_env.fin_quasi_steady`): path-following pitch so the angle
-to the local velocity (U + v, h') stays <= alpha_max, v from the momentum balance
-T = 2 rho A_d (U + v) v, the same drive-load limits; searched on a grid of (f, h0, alpha_m).
-U_h is where the two models' capacities meet with the thin-airfoil lift slope (computed:
-below it the linear theory's small-angle limits, not the physics, hold its thrust down);
-the QS lift-slope factor kappa is then chosen for continuity at U_h (FinEnvelope.kappa, the
-gap left: handover_mismatch). Every node is an operating point (FinEnvelope) whose thrust is
-the mean of its own kinematics' loads.
+**U < U_h**: the nonlinear quasi-steady (blade-element) model of :mod:`bauv_env.fin_quasi_steady`
+(path-following pitch, the translational angle alpha_e <= alpha_max, the through-flow U + v from
+the momentum balance T = 2 rho A_d (U + v) v, profile drag ``profile_drag_coefficient``),
+searched over a grid of (f, alpha_m) with, for each, the largest heave inside the limits
+(bisection). Its one calibrated factor, the lift-slope factor kappa, makes the two regimes'
+capacities meet at U_h (FinEnvelope.kappa; the gap left: handover_mismatch).
+
+The search runs on coarse speed nodes; the strokes it finds are then evaluated on the table's
+fine nodes (0.025 m/s below U_h, 0.01 m/s above), each node taking the best of them: the upper
+envelope of the strokes found, so the capacity does not step with one node's search. Every node
+is an operating point (FinEnvelope) whose thrust is the mean of its own kinematics' loads.
 """
 
 from __future__ import annotations
@@ -42,6 +46,11 @@ from .theodorsen import theodorsen
 __all__ = [
     "FinEnvelope",
     "fin_envelope",
+    "compute_envelope",
+    "envelope_key",
+    "make_envelope",
+    "garrick_harmonics",
+    "series_harmonics",
     "shape_capability",
     "shape_loads",
     "garrick_records",
@@ -119,59 +128,93 @@ def _best_shape(fin, rho, u):
     return best
 
 
-# Quasi-steady search grid: f / f_max, h0 / h0_max, alpha_m / alpha_max (the QS stroke is
-# path-following, so alpha_m <= alpha_max is its stall limit; bin_kinematics).
-_QS_F = np.linspace(0.1, 1.0, 8)
-_QS_H = np.linspace(0.2, 1.0, 6)
-_QS_A = np.linspace(0.25, 1.0, 4)
+# Quasi-steady search grid: f / f_max and alpha_m / alpha_max (the QS stroke is path-following,
+# so alpha_m <= alpha_max is its stall limit); for each, the heave is the largest inside the
+# limits (bisection, _QS_BISECTIONS halvings of the stroke limit: 0.12 mm on the caudal fin).
+_QS_F = np.linspace(0.1, 1.0, 13)
+_QS_A = np.linspace(0.1, 1.0, 7)
+_QS_BISECTIONS = 10
 # QS table nodes below the hand-over (m/s); np.interp between them.
-_QS_SPEEDS = np.arange(0.0, 4.0, 0.25)
-# [A] Fin profile drag coefficient in the QS model: 0.02, the order of the zero-lift drag of
-# 15 %-thick symmetric sections at Re ~ 1e5-5e5 (Sheldahl & Klimas, SAND80-2114, 1981).
-CD0 = 0.02
+_QS_SPEEDS = np.arange(0.0, 4.0, 0.125)
+# Harmonics kept of a stroke's thrust waveform (FinEnvelope.harmonics): Garrick's has the
+# mean and the 2nd only; the QS stroke's 6th and above are < 1 % of its mean (computed).
+N_HARMONICS = 5
 
 
-def _qs_best(fin, rho, u, kappa):
-    """Best QS stroke at each speed ``u`` (1-D) within the limits: (thrust, stroke, loads)."""
-    uu = np.asarray(u, float)[:, None, None, None]
-    f = (fin.f_max * _QS_F)[:, None, None]
-    h0 = (fin.stroke_ratio * fin.chord * _QS_H)[None, :, None]
-    am = (fin.alpha_max * _QS_A)[None, None, :]
-    r = solve_stroke(fin, rho, uu, f, h0, am, kappa, CD0, scan=8, iterations=16)
-    ok = (
+def _qs_feasible(fin, r):
+    """Where a QS solve (:func:`solve_stroke`'s dict) is inside every limit and self-sustained."""
+    pitch = np.max(np.abs(r["kin"]["alpha"]), axis=-1)
+    return (
         (r["aoa"] <= fin.alpha_max * (1 + 1e-9))
         & (r["force"] <= fin.drive_force_max)
         & (r["moment"] <= fin.drive_moment_max)
+        & (pitch <= fin.pitch_amplitude_max * (1 + 1e-9))
         & (r["v"] > 0)
     )
-    t = np.where(ok, r["thrust"], 0.0).reshape(uu.shape[0], -1)
+
+
+def _qs_solve(fin, rho, u, f, h0, am, kappa):
+    cd0 = fin.profile_drag_coefficient
+    return solve_stroke(fin, rho, u, f, h0, am, kappa, cd0, scan=8, iterations=16)
+
+
+def _qs_best(fin, rho, u, kappa, shapes=None):
+    """Best QS stroke at each speed ``u`` (1-D) within the limits: a dict of arrays (n,).
+
+    ``shapes`` (f, alpha_m): 1-D arrays of candidate shapes (default: the search grid). For
+    each the drive loads grow with the heave, so the largest feasible h0 <= stroke_ratio c
+    (bisection) is that shape's best; the best shape is the one of most thrust. Keys: ``f``,
+    ``h0_cmd``, ``alpha_m``, ``thrust`` (0 where none is feasible).
+    """
+    uu = np.asarray(u, float)[:, None, None]
+    if np.ndim(kappa):  # one kappa per speed (the calibration scans kappa at one speed)
+        kappa = np.reshape(np.asarray(kappa, float), (-1, 1, 1, 1))
+    if shapes is None:
+        shapes = np.meshgrid(fin.f_max * _QS_F, fin.alpha_max * _QS_A, indexing="ij")
+    f, am = (
+        np.broadcast_to(np.reshape(x, (1, -1, 1)), (uu.shape[0], np.size(x), 1)) for x in shapes
+    )
+    h_max = fin.stroke_ratio * fin.chord
+    r = _qs_solve(fin, rho, uu, f, h_max, am, kappa)
+    full = _qs_feasible(fin, r)
+    lo, hi = np.where(full, h_max, 0.0), np.full(f.shape, h_max)
+    for _ in range(_QS_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        ok = _qs_feasible(fin, _qs_solve(fin, rho, uu, f, mid, am, kappa)) | full
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    h0 = np.where(full, h_max, lo)
+    r = _qs_solve(fin, rho, uu, f, h0, am, kappa)
+    t = np.where(_qs_feasible(fin, r), r["thrust"], 0.0).reshape(uu.shape[0], -1)
     i = np.argmax(t, axis=1)
     n = np.arange(uu.shape[0])
-    flat = {k: x.reshape(uu.shape[0], -1, *x.shape[4:])[n, i] for k, x in r.items() if k != "kin"}
-    kin = {k: x.reshape(uu.shape[0], -1, x.shape[-1])[n, i] for k, x in r["kin"].items()}
-    full = np.broadcast_arrays(uu, f, h0, am)
-    flat["f"], flat["h0_cmd"], flat["alpha_m"] = (x.reshape(len(n), -1)[n, i] for x in full[1:])
-    flat["thrust"] = t[n, i]
-    return flat, kin
+    pick = {
+        k: x.reshape(uu.shape[0], -1)[n, i] for k, x in (("f", f), ("h0_cmd", h0), ("alpha_m", am))
+    }
+    pick["thrust"] = t[n, i]
+    return pick
 
 
 # Candidate lift-slope factors kappa for the calibration at U_h: from the lift deficiency of
 # Theodorsen's wake at k ~ 1 (|C| ~ 0.55) to above thin-airfoil theory.
-_KAPPAS = np.linspace(0.4, 1.3, 7)
+_KAPPAS = np.linspace(0.4, 1.3, 13)
 
 
 def _calibrate(fin, rho, u_h, target):
     """kappa whose QS capacity at U_h is nearest ``target`` (Garrick's there).
 
     Near U_h the QS capacity is held by the drive force and is not monotone in kappa (more
-    lift slope reaches F_a with a smaller stroke), so kappa is the best of a scan; the gap
-    left is reported (FinEnvelope.handover_mismatch).
+    lift slope reaches F_a with a smaller stroke), so kappa is the best of a scan, refined
+    once on a grid 8x finer around it; the gap left is reported
+    (FinEnvelope.handover_mismatch).
     """
-    uu = np.full(_KAPPAS.size, u_h)
-    t = np.array(
-        [_qs_best(fin, rho, [u], k)[0]["thrust"][0] for u, k in zip(uu, _KAPPAS, strict=True)]
-    )
-    return float(_KAPPAS[np.argmin(np.abs(t - target))])
+
+    def best(kappas):
+        t = _qs_best(fin, rho, np.full(kappas.size, u_h), kappas)["thrust"]
+        return float(kappas[np.argmin(np.abs(t - target))])
+
+    coarse = best(_KAPPAS)
+    step = _KAPPAS[1] - _KAPPAS[0]
+    return best(coarse + step * np.linspace(-1.0, 1.0, 17))
 
 
 @dataclass(frozen=True)
@@ -180,12 +223,15 @@ class FinEnvelope:
 
     One operating point per node: the stroke (``frequency`` Hz, pivot heave amplitude
     ``heave`` m, pitch amplitude ``pitch`` rad, ``phase`` of the pitch's first harmonic
-    relative to the heave, rad), the fin (``pivot`` a, ``semichord`` b m, ``span`` m), and what it
-    does: ``thrust`` (capacity, mean N), ``aoa`` (peak effective angle of attack on the local
-    flow, rad), ``drive_force`` N and ``drive_moment`` N m (peaks), ``power`` (mean W),
-    ``efficiency`` (T U / P, nan at U = 0), ``induced`` (the QS regime's v, m/s; 0 above
-    U_h), ``quasi_steady`` (bool, the regime). ``handover`` U_h (m/s, a node), ``kappa`` the QS
-    lift-slope factor calibrated there, ``handover_mismatch`` the relative gap left at U_h.
+    relative to the heave, rad; ``alpha_m`` the QS stroke's angle parameter, rad, nan in the
+    Garrick regime), the fin (``pivot`` a, ``semichord`` b m, ``span`` m), and what it does:
+    ``thrust`` (capacity, mean N), ``aoa`` (peak effective angle of attack, rad),
+    ``drive_force`` N and ``drive_moment`` N m (peaks), ``power`` (mean W), ``efficiency``
+    (T U / P, nan at U = 0), ``induced`` (the QS regime's v, m/s; 0 above U_h),
+    ``quasi_steady`` (bool, the regime) and ``harmonics`` (n, N_HARMONICS) complex: the thrust
+    waveform T(t) = Re sum_n c_n exp(i n w t), t = 0 where the heave h = h0 sin(wt) starts
+    (c_0 = ``thrust``). ``handover`` U_h (m/s, a node), ``kappa`` the QS lift-slope factor
+    calibrated there, ``handover_mismatch`` the relative gap left at U_h.
     """
 
     speed: np.ndarray
@@ -194,6 +240,7 @@ class FinEnvelope:
     heave: np.ndarray
     pitch: np.ndarray
     phase: np.ndarray
+    alpha_m: np.ndarray
     aoa: np.ndarray
     drive_force: np.ndarray
     drive_moment: np.ndarray
@@ -201,6 +248,7 @@ class FinEnvelope:
     efficiency: np.ndarray
     induced: np.ndarray
     quasi_steady: np.ndarray
+    harmonics: np.ndarray
     pivot: float
     semichord: float
     span: float
@@ -208,43 +256,94 @@ class FinEnvelope:
     kappa: float
     handover_mismatch: float
 
-    def operating_point(self, inflow_speed: float) -> dict:
-        """The record at the table node nearest ``inflow_speed`` (m/s), as a dict of floats."""
-        i = int(np.argmin(np.abs(self.speed - abs(float(inflow_speed)))))
-        out = {k: float(getattr(self, k)[i]) for k in _ARRAYS}
-        out["quasi_steady"] = bool(self.quasi_steady[i])
-        out.update(pivot=self.pivot, semichord=self.semichord, span=self.span)
-        return out
+    def node(self, inflow_speed: float) -> int:
+        """Index of the table node nearest |inflow_speed| (m/s)."""
+        return int(np.argmin(np.abs(self.speed - abs(float(inflow_speed)))))
 
     def capacity(self, inflow_speed) -> np.ndarray:
         """Mean thrust capacity (N) at |inflow_speed|, linear between the nodes."""
         return np.interp(np.abs(np.asarray(inflow_speed, float)), self.speed, self.thrust)
 
 
-_ARRAYS = (
-    *("speed", "thrust", "frequency", "heave", "pitch", "phase", "aoa", "drive_force"),
-    *("drive_moment", "power", "efficiency", "induced"),
+ARRAYS = (
+    *("speed", "thrust", "frequency", "heave", "pitch", "phase", "alpha_m", "aoa"),
+    *("drive_force", "drive_moment", "power", "efficiency", "induced"),
+)
+#: The fields of a fin that the envelope depends on (its cache key and the shipped table's).
+KEY_FIELDS = (
+    *("chord", "span", "f_max", "mass", "pivot", "static_moment", "alpha_max"),
+    *("drive_force_max", "drive_moment_max", "stroke_ratio", "pitch_amplitude_max"),
+    *("strouhal_max", "handover_inflow", "profile_drag_coefficient"),
 )
 # Garrick table: 0.05 m/s steps above the hand-over up to 4 m/s (beyond, np.interp clamps).
 _G_SPEEDS = np.unique(np.append(np.arange(0.0, 4.0 + 1e-9, 0.05), 2.57))  # + the cruise
 
 
+def envelope_key(fin, rho: float) -> tuple:
+    """What the envelope of ``fin`` in water of density ``rho`` depends on (hashable)."""
+    return (type(fin).__name__, *(float(getattr(fin, n)) for n in KEY_FIELDS), float(rho))
+
+
 def fin_envelope(fin, rho: float) -> FinEnvelope:
-    """The fin's capacity and stroke on the speed table (cached on the fields that matter)."""
-    key = tuple(
-        getattr(fin, n)
-        for n in (
-            *("chord", "span", "f_max", "mass", "pivot", "static_moment", "alpha_max"),
-            *("drive_force_max", "drive_moment_max", "stroke_ratio", "pitch_amplitude_max"),
-            *("strouhal_max", "handover_inflow"),
-        )
-    )
-    return _envelope(type(fin), key, float(rho), fin)
+    """The fin's capacity and stroke on the speed table.
+
+    The default fins' tables ship with the package (:mod:`bauv_env.fin_tables`, checked
+    against this computation by the tests); any other fin is computed here (about 2 s) and
+    cached per process on :func:`envelope_key`.
+    """
+    from .fin_tables import shipped_envelope
+
+    key = envelope_key(fin, rho)
+    return shipped_envelope(key) or _envelope(key, fin)
 
 
-def garrick_records(fin, rho, speeds):
-    """Garrick regime: the best stroke at each speed (> 0) and its loads, a dict of arrays."""
-    f, ratio, phi = _best_shape(fin, rho, speeds)
+def compute_envelope(fin, rho: float) -> FinEnvelope:
+    """The envelope computed from scratch (what :mod:`bauv_env.fin_tables` ships)."""
+    return _envelope(envelope_key(fin, rho), fin)
+
+
+def garrick_harmonics(fin, rho, u, f, h0, pitch, phi):
+    """Thrust waveform coefficients (..., N_HARMONICS) of Garrick's harmonic stroke.
+
+    With x(t) = Re(X e^{iwt}), x y = Re(X conj(Y)) / 2 + Re(X Y e^{2iwt}) / 2: Garrick's
+    instantaneous thrust s_p [pi rho b sigma(t)^2 - alpha(t) L(t)] has a mean (c_0, his T_bar)
+    and a second harmonic c_2 only.
+    """
+    w = 2.0 * math.pi * f
+    c = theodorsen(w * fin.semichord / u)
+    al = pitch * np.exp(1j * phi)
+    g = garrick_phasors(fin, rho, u, w, h0 + 0j, al, c)
+    sigma = (math.sqrt(2.0) / 2.0) * (2.0 * c * g["downwash"] - fin.semichord * 1j * w * al)
+    out = np.zeros(np.shape(g["thrust"]) + (N_HARMONICS,), complex)
+    out[..., 0] = g["thrust"]
+    c2 = fin.span * math.pi * rho * fin.semichord * sigma**2 / 2.0 - al * g["lift"] / 2.0
+    # The phasors are of h = Re(h0 e^{iwt}) = h0 cos(wt); in the table's time origin
+    # (h = h0 sin(wt), a quarter period later) harmonic n turns by e^{-i n pi / 2}: -1 for n = 2.
+    out[..., 2] = -c2
+    return out
+
+
+def series_harmonics(x):
+    """Waveform coefficients (..., N_HARMONICS) of one period of samples (last axis)."""
+    spec = np.fft.rfft(x, axis=-1)[..., :N_HARMONICS] * (2.0 / x.shape[-1])
+    spec[..., 0] *= 0.5
+    return spec
+
+
+def garrick_records(fin, rho, speeds, shapes=None):
+    """Garrick regime: the best stroke at each speed (> 0) and its loads, a dict of arrays.
+
+    ``shapes`` (f, ratio, phi), arrays of candidate shapes: each speed takes the best of them
+    (default: those a search at ``speeds`` finds, :func:`_best_shape`).
+    """
+    speeds = np.asarray(speeds, float)
+    f, ratio, phi = _best_shape(fin, rho, speeds) if shapes is None else shapes
+    # The search is local (a refined grid), so a node can miss an optimum its neighbours found:
+    # every node takes the best of all the shapes found (their upper envelope), so the
+    # capacity does not step with the luck of one node's search.
+    _, t_all, _, _ = shape_capability(fin, rho, speeds[:, None], f[None], ratio[None], phi[None])
+    j = np.argmax(np.where(np.isfinite(t_all), t_all, -np.inf), axis=1)
+    f, ratio, phi = f[j], ratio[j], phi[j]
     h0, thrust, _, _ = shape_capability(fin, rho, speeds, f, ratio, phi)
     g = shape_loads(fin, rho, speeds, f, h0, h0 * ratio, phi)
     return {
@@ -254,50 +353,75 @@ def garrick_records(fin, rho, speeds):
         "heave": h0,
         "pitch": h0 * ratio,
         "phase": phi,
+        "alpha_m": np.full_like(speeds, np.nan),
         "aoa": np.abs(g["downwash"]) / speeds,
         "drive_force": np.abs(g["drive_force"]),
         "drive_moment": np.abs(g["drive_torque"]),
         "power": g["power"],
         "induced": np.zeros_like(speeds),
+        "harmonics": garrick_harmonics(fin, rho, speeds, f, h0, h0 * ratio, phi),
     }
 
 
-def qs_records(fin, rho, speeds, kappa):
-    """Quasi-steady regime: the best stroke at each speed and its loads, a dict of arrays."""
-    r, kin = _qs_best(fin, rho, speeds, kappa)
-    h0, pitch, phase = stroke_record(kin)
+def qs_records(fin, rho, speeds, kappa, strokes=None):
+    """Quasi-steady regime: the best stroke at each speed and its loads, a dict of arrays.
+
+    ``strokes`` (f, alpha_m), arrays of candidate shapes: each speed takes the best of them,
+    with its largest feasible heave (default: the search grid of :func:`_qs_best`).
+    """
+    speeds = np.asarray(speeds, float)
+    # The upper envelope of the candidates' shapes, as in garrick_records: at each speed the
+    # best of them, each with its largest feasible heave there.
+    best = _qs_best(fin, rho, speeds, kappa, shapes=strokes)
+    r = _qs_solve(fin, rho, speeds, best["f"], best["h0_cmd"], best["alpha_m"], kappa)
+    h0, pitch, phase = stroke_record(r["kin"])
     return {
-        "speed": np.asarray(speeds, float),
-        "thrust": r["thrust"],
-        "frequency": r["f"],
+        "speed": speeds,
+        "thrust": np.where(_qs_feasible(fin, r), r["thrust"], 0.0),
+        "frequency": best["f"],
         "heave": h0,
         "pitch": pitch,
         "phase": phase,
+        "alpha_m": best["alpha_m"],
         "aoa": r["aoa"],
         "drive_force": r["force"],
         "drive_moment": r["moment"],
         "power": r["power"],
         "induced": r["v"],
+        "harmonics": series_harmonics(r["t_x"]),
     }
 
 
+# Table steps, m/s: the search runs on the coarse nodes (_QS_SPEEDS, _G_SPEEDS), and the
+# strokes it finds are evaluated on these finer ones, so that np.interp between two table
+# nodes is within 1 % of the thrust of either node's stroke evaluated in between (tested).
+_FINE_QS = 0.025
+_FINE_G = 0.01
+
+
 @functools.lru_cache(maxsize=32)
-def _envelope(_cls, _key, rho, fin):
+def _envelope(_key, fin):
+    rho = _key[-1]
     u_h = fin.handover_inflow
     hi = np.unique(np.append(_G_SPEEDS[_G_SPEEDS > u_h], u_h))
     g = garrick_records(fin, rho, hi)
     kappa = _calibrate(fin, rho, u_h, float(g["thrust"][0]))
-    lo = _QS_SPEEDS[_QS_SPEEDS < u_h - 1e-9]
-    q = qs_records(fin, rho, np.append(lo, u_h), kappa)
+    lo = np.append(_QS_SPEEDS[_QS_SPEEDS < u_h - 1e-9], u_h)
+    q = qs_records(fin, rho, lo, kappa)
     mismatch = float(q["thrust"][-1] / g["thrust"][0] - 1.0)
-    rec = {k: np.concatenate([q[k][:-1], g[k]]) for k in g}
+    # The fine tables: every speed takes the best of the strokes found on the coarse nodes.
+    fine_lo = np.arange(0.0, u_h - 1e-9, _FINE_QS)
+    fine_hi = np.unique(np.append(np.arange(u_h, _G_SPEEDS[-1] + 1e-9, _FINE_G), 2.57))
+    q = qs_records(fin, rho, fine_lo, kappa, strokes=(q["frequency"], q["alpha_m"]))
+    shapes = (g["frequency"], g["pitch"] / g["heave"], g["phase"])
+    g = garrick_records(fin, rho, fine_hi, shapes=shapes)
+    rec = {k: np.concatenate([q[k], g[k]]) for k in g}
     with np.errstate(invalid="ignore", divide="ignore"):
         rec["efficiency"] = np.where(
             rec["speed"] > 0, rec["thrust"] * rec["speed"] / rec["power"], np.nan
         )
-    env = FinEnvelope(
-        **rec,
-        quasi_steady=rec["speed"] < u_h,
+    return make_envelope(
+        rec,
         pivot=float(fin.pivot),
         semichord=float(fin.semichord),
         span=float(fin.span),
@@ -305,7 +429,12 @@ def _envelope(_cls, _key, rho, fin):
         kappa=float(kappa),
         handover_mismatch=mismatch,
     )
-    for k in (*_ARRAYS, "quasi_steady"):
+
+
+def make_envelope(rec: dict, **scalars) -> FinEnvelope:
+    """A read-only FinEnvelope from its arrays ``rec`` and its scalar fields."""
+    env = FinEnvelope(**rec, quasi_steady=rec["speed"] < scalars["handover"], **scalars)
+    for k in (*ARRAYS, "quasi_steady", "harmonics"):
         getattr(env, k).setflags(write=False)
     return env
 

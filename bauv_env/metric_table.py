@@ -11,6 +11,13 @@ drives everything downstream, so adding a metric is one entry here (plus its fun
   bar charts a panel per ``plot`` entry, with the unit on the axis;
 * the learning curve: :func:`curve_metrics` (``curve`` entries, the ``primary`` one first).
 
+Beside the whole-run figures the table holds the scores that separate catching up from
+tracking (:mod:`bauv_env.tracking_phase`, which says why its threshold and window are what they
+are): ``ise_track``, ``iae_track``, ``itae_track``, ``rmse_track`` over the fixed window from
+``TRACK_START`` = 30 s to the end, the same interval for every agent, and ``acquisition_time``
+(NaN for an episode that never acquires) with ``acquired`` (1 or 0: its mean is the fraction
+acquired).
+
 An entry's ``compute`` takes the episode (see :class:`Episode`) and returns either the value or
 a dict of several values (a group function: ``tracking`` computes the ISE, IAE, ITAE family,
 RMSE, effort and force saturation in one pass). Entries that share a function share one call.
@@ -30,6 +37,7 @@ import numpy as np
 
 from .metrics import _window_suffix, command_saturation, tracking_metrics
 from .step_response import STEP_PREFIX, SetPoint, set_point_response
+from .tracking_phase import ACQUISITION_THRESHOLD, TRACK_START, tracking_phase_metrics
 
 __all__ = [
     "Metric",
@@ -113,6 +121,14 @@ def tracking(ep: Episode) -> dict[str, float]:
     return tracking_metrics(ep.t, ep.reference, ep.position, ep.tau, ep.capacities, window=window)
 
 
+def tracking_phase(ep: Episode) -> dict[str, float]:
+    """:func:`bauv_env.tracking_phase.tracking_phase_metrics` of the episode: the acquisition
+    time (threshold ``ACQUISITION_THRESHOLD``) and the tracking window from ``TRACK_START`` to
+    the end (left out if the record ends before it opens), on the whole-run integrals' 3-D
+    error."""
+    return tracking_phase_metrics(ep.t, ep.reference, ep.position)
+
+
 def commanded(ep: Episode) -> float:
     """:func:`bauv_env.metrics.command_saturation` of the episode's commands."""
     return command_saturation(ep.command)
@@ -135,6 +151,12 @@ _INTEGRALS = (
     ("ise", "ISE", "m² s", "e²"),
     ("iae", "IAE", "m s", "|e|"),
     ("itae", "ITAE", "m s²", "(t - t0) |e|"),
+)
+# the same over the tracking window [t_s, end], t_s = t0 + TRACK_START: ITAE weights by the time
+# since the window opened (bauv_env.tracking_phase, why)
+_TRACK_INTEGRALS = (
+    *_INTEGRALS[:2],
+    ("itae", "ITAE", "m s²", "(t - t_s) |e|, t_s the window start"),
 )
 
 METRICS: tuple[Metric, ...] = (
@@ -199,6 +221,53 @@ METRICS: tuple[Metric, ...] = (
         plot=True,
         curve=True,
         doc="sqrt(ISE / duration), the time-averaged RMS error",
+    ),
+    # the tracking phase: the same integrals over [t0 + TRACK_START, end], the same window for
+    # every agent (ITAE weighted by the time since the window opened), and the acquisition
+    *(
+        Metric(
+            f"{key}_track",
+            f"{title} from {TRACK_START:g} s",
+            unit,
+            ".3g",
+            tracking_phase,
+            summary=True,
+            plot=True,
+            doc=f"integral of {e} from t0 + {TRACK_START:g} s to the end",
+        )
+        for key, title, unit, e in _TRACK_INTEGRALS
+    ),
+    Metric(
+        "rmse_track",
+        f"RMSE from {TRACK_START:g} s",
+        "m",
+        ".3g",
+        tracking_phase,
+        summary=True,
+        plot=True,
+        doc=f"sqrt(ise_track / window length), the RMS error from t0 + {TRACK_START:g} s",
+    ),
+    Metric(
+        "acquisition_time",
+        f"acq. <{ACQUISITION_THRESHOLD:g} m",
+        "s",
+        ".3g",
+        tracking_phase,
+        summary=True,
+        plot=True,
+        doc=f"time after which e < {ACQUISITION_THRESHOLD:g} m to the end (the last entry); "
+        "NaN if the episode never acquires",
+    ),
+    Metric(
+        "acquired",
+        "acquired",
+        "",
+        ".2f",
+        tracking_phase,
+        better="higher",
+        summary=True,
+        doc=f"1 if e < {ACQUISITION_THRESHOLD:g} m from some time to the end, else 0 (mean: the "
+        "fraction acquired)",
     ),
     Metric("max_error", "max err", "m", ".3g", tracking, summary=True, doc="largest sampled e"),
     Metric(

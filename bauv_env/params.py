@@ -159,7 +159,8 @@ class CaudalFinParams(_FoilGeometry):
     # [A] docs/model.md §6.6: drive-inertia offset S_alpha (foil CG at the pivot).
     static_moment: float = 0.0  # kg m
     # [A] docs/model.md §6.3, §11 (D12): the Theodorsen theory is invalid at very large k;
-    # below this inflow speed the fin sees this speed.
+    # below this inflow speed the linear fins ("fins-linear") see this speed. The default fins
+    # hand over to a quasi-steady model instead (handover_inflow).
     min_inflow: float = 0.3  # m/s
     # [A] Reverse thrust as a fraction of the forward capacity. A caudal fin reverses its
     # thrust by vectoring its stroke (reversing the pitch-heave phase, as backing fish and
@@ -191,9 +192,14 @@ class CaudalFinParams(_FoilGeometry):
     strouhal_max: float = 0.6
     # Inflow speed below which the capacity is the nonlinear quasi-steady model's
     # (bauv_env/fin_quasi_steady.py) instead of Garrick's: where the two models' capacities
-    # meet with the thin-airfoil lift slope (computed, docs/model.md §7.7; caudal 36.6 N QS vs
-    # 38.3 N Garrick at 2 m/s; both rise/fall past each other between 1.8 and 2.1 m/s).
+    # meet with the thin-airfoil lift slope (docs/model.md §7.7; computed: caudal 36.6 N QS vs
+    # 38.3 N Garrick at 2 m/s). The QS lift-slope factor is calibrated there for continuity.
     handover_inflow: float = 2.0  # m/s
+    # Zero-lift profile drag coefficient of the section, on the planform area: 0.02, the order
+    # of the minimum drag of 12-15 %-thick symmetric sections at Re ~ 1e5-5e5 (Sheldahl &
+    # Klimas, SAND80-2114, 1981). The quasi-steady regime's drag along the local flow
+    # (bauv_env/fin_quasi_steady.py); docs/model.md §7.7 says why the hull does not add it.
+    profile_drag_coefficient: float = 0.02
 
     def __post_init__(self):
         positive = ("chord", "span", "thickness", "f_max", "mass", "min_inflow", *_LIMITS)
@@ -201,6 +207,7 @@ class CaudalFinParams(_FoilGeometry):
             self,
             **dict.fromkeys((*positive, "amplitude_lag_cycles"), _POSITIVE),
             pivot=_PIVOT,
+            profile_drag_coefficient=_NONNEG,
             reverse_thrust_ratio={"low": 0.0, "high": 1.0, "why": "of the forward capacity"},
         )
 
@@ -238,7 +245,8 @@ class DorsalFinParams(_FoilGeometry):
     stroke_ratio: float = 0.75  # h0_max / chord (0.0597 m)
     pitch_amplitude_max: float = 0.7853981633974483  # rad (45 deg)
     strouhal_max: float = 0.6
-    handover_inflow: float = 2.0  # m/s, as CaudalFinParams (dorsal: 12.2 N QS vs 12.1 N at 2 m/s)
+    handover_inflow: float = 2.0  # m/s, as CaudalFinParams
+    profile_drag_coefficient: float = 0.02  # as CaudalFinParams (same source)
 
     def __post_init__(self):
         n_fins = integer("DorsalFinParams.n_fins", self.n_fins, minimum=1)
@@ -252,6 +260,7 @@ class DorsalFinParams(_FoilGeometry):
             skip=("n_fins",),
             **dict.fromkeys((*positive, "amplitude_lag_cycles"), _POSITIVE),
             pivot=_PIVOT,
+            profile_drag_coefficient=_NONNEG,
         )
 
 

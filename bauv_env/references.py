@@ -5,9 +5,10 @@ acceleration) in NED, each of shape (3,) or (n, 3), in m, m/s and m/s^2. Heading
 psi_ref = 0 for all of them (docs/model.md §5.1, departure D3: the only reading under which the
 paper's tasks can be flown).
 
-Defaults are those of docs/model.md §5.1: the paper's shapes, time-scaled by omega = 0.15 rad/s
-so that the peak force demand stays within the fins' capacities (docs/model.md §5.3: at the
-paper's omega = 1 rad/s the lemniscate needs 20x the available thrust).
+Defaults are those of docs/model.md §5.1: the paper's shapes, time-scaled so that the peak
+force demand stays within 0.8 of what the fins can make along the path (docs/model.md §5.3: at
+the paper's omega = 1 rad/s the lemniscate needs 20x the available thrust): omega = 0.125 rad/s
+for the figure-eight, 0.14 for the circle, 0.15 for the helix.
 """
 
 from __future__ import annotations
@@ -73,11 +74,15 @@ class Reference:
 class Lemniscate(Reference):
     """Figure-eight [A sin wt, A sin(wt/2), 0] through the origin (docs/model.md §5.1, §12).
 
-    The default: A = 5 m, omega = 0.15 rad/s, period 4 pi / omega = 83.8 s.
+    The default: A = 5 m, omega = 0.125 rad/s, period 4 pi / omega = 100.5 s.
     """
 
     amplitude: float = 5.0  # m, paper §4 ("5 units")
-    omega: float = 0.15  # rad/s, docs/model.md §5.3 (the paper's 1 rad/s is infeasible)
+    # rad/s, docs/model.md §5.3: the paper's 1 rad/s is infeasible, and at 0.15 the surge demand
+    # where the path turns back in x (u_r ~ 0) is 1.11x the caudal fin's capacity there; 0.125
+    # keeps every channel within 0.8 of the fins' capacity along the path (0.775; computed,
+    # bauv_env.feasibility.path_feasibility).
+    omega: float = 0.125
     name = "lemniscate"
 
     def __post_init__(self):
@@ -110,7 +115,7 @@ class PaperLemniscate(Reference):
     """
 
     amplitude: float = 5.0  # m
-    omega: float = 0.15  # rad/s
+    omega: float = 0.125  # rad/s, as Lemniscate
     name = "paper_literal"
 
     def __post_init__(self):
@@ -171,7 +176,10 @@ class Circle(Reference):
     """Circle of radius A through the origin: [A sin wt, A (1 - cos wt), 0]."""
 
     amplitude: float = 2.0  # m
-    omega: float = 0.15  # rad/s
+    # rad/s, docs/model.md §5.3: at 0.15 the yaw demand, 1.08 N m, exceeds the 1 N m command
+    # range; at 0.14 it is 0.94 N m and the dorsal pair's joint sway-yaw demand 0.71 of its
+    # capacity (computed, bauv_env.feasibility.path_feasibility).
+    omega: float = 0.14
     name = "circle"
 
     def __post_init__(self):

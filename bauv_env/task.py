@@ -65,6 +65,8 @@ MAX_PREVIEW_POINTS = 100
 # fin's f_max; 6 by default). Each integrates the foils and the hull (about 0.4 ms here), so
 # 1000 make a control step of about half a second: more is no simulation one can run.
 MAX_SUBSTEPS = 1000
+# The actuator modes that resolve the flapping cycle (and so get TaskConfig.substeps > 1).
+RESOLVED_MODES = ("fins-resolved", "fins-linear-resolved")
 # The vector env tabulates every sub-env's current over its whole horizon at once:
 # num_envs x (max_episode_steps + preview reach + 1) x 3 float64. 4 GiB is 100 000 envs at
 # the default horizon; an --n-envs 200000 asked for 8.3 GB.
@@ -150,7 +152,7 @@ class TaskConfig:
         The time-resolved fins hand the hull one force per sub-step of about 1/20 of the fastest
         flapping period, so that the ripple reaches the hull.
         """
-        if self.actuator != "fins-resolved":
+        if self.actuator not in RESOLVED_MODES:
             return 1
         f_max = max(self.caudal.f_max, self.dorsal.f_max)
         return max(1, math.ceil(self.dt * f_max * 20))
@@ -215,8 +217,8 @@ def make_config(
         if value is not None and not isinstance(value, cls):
             raise TypeError(f"{name} must be a {cls.__name__}, got {type(value).__name__}")
     caudal, dorsal = caudal or CaudalFinParams(), dorsal or DorsalFinParams()
-    if actuator == "fins-resolved":
-        _check_substeps(caudal, dorsal, dt)
+    if actuator in RESOLVED_MODES:
+        _check_substeps(caudal, dorsal, dt, actuator)
 
     if reference_kwargs is None:
         ref_kwargs = {}
@@ -303,7 +305,9 @@ def _preview_steps(preview_horizon: float, dt: float, n_preview: int) -> int:
     )
 
 
-def _check_substeps(caudal: CaudalFinParams, dorsal: DorsalFinParams, dt: float) -> None:
+def _check_substeps(
+    caudal: CaudalFinParams, dorsal: DorsalFinParams, dt: float, actuator: str
+) -> None:
     """The time-resolved fins' sub-steps per control step (TaskConfig.substeps) <= MAX_SUBSTEPS."""
     name, f_max = max((("caudal", caudal.f_max), ("dorsal", dorsal.f_max)), key=lambda p: p[1])
     need = dt * f_max * 20
@@ -311,7 +315,7 @@ def _check_substeps(caudal: CaudalFinParams, dorsal: DorsalFinParams, dt: float)
         return
     raise ValueError(
         f"{name}.f_max = {f_max!r} Hz with dt = {dt!r} s needs {_steps(need)} hull sub-steps per "
-        f"control step with actuator='fins-resolved' (20 per flapping period); at most "
+        f"control step with actuator={actuator!r} (20 per flapping period); at most "
         f"{MAX_SUBSTEPS} (f_max <= {MAX_SUBSTEPS / (20 * dt):g} Hz at this dt): each sub-step "
         "integrates the foils and the hull"
     )

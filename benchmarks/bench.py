@@ -121,9 +121,12 @@ def actuator_rate(mode, n_steps, repeats, floats=True):
     return best_rate(run_floats if floats else run_arrays, n_steps, repeats)
 
 
-def vector_rate(num_envs, n_steps, repeats):
+def vector_rate(num_envs, n_steps, repeats, actuator="fins"):
     venv = gym.make_vec(
-        "BAUV-Lemniscate-v0", num_envs=num_envs, vectorization_mode="vector_entry_point"
+        "BAUV-Lemniscate-v0",
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        actuator=actuator,
     )
     actions = np.random.default_rng(0).uniform(-1, 1, (n_steps, num_envs, 4)).astype(np.float32)
 
@@ -223,13 +226,13 @@ def main(argv=None):
     )
     report("plant: hull RK4 step (floats)", plant_rate(n, reps), pend)
     for mode in ACTUATOR_MODES:
-        steps = n if mode != "fins-resolved" else max(200, n // 10)
+        steps = n if not mode.endswith("resolved") else max(200, n // 10)
         report(f"actuator {mode!r} (one vehicle, floats)", actuator_rate(mode, steps, reps), pend)
     rate = actuator_rate("fins", n, reps, floats=False)
     report("actuator 'fins' step() (arrays, validated)", rate, pend)
     single = {}
     for mode in ACTUATOR_MODES:
-        steps = n if mode != "fins-resolved" else max(200, n // 10)
+        steps = n if not mode.endswith("resolved") else max(200, n // 10)
         pend, rate = paired_rates(
             lambda mode=mode: gym.make("BAUV-Lemniscate-v0", actuator=mode), steps, 2 * reps
         )
@@ -247,6 +250,17 @@ def main(argv=None):
         vector[size] = vector_rate(size, steps, reps)
         report(f"vector env N={size} (fins)", vector[size], pend, unit="env-steps/s")
     size = max(args.vector_sizes)
+    # The constrained fins against the previous default (issue #12: within 20 %), timed
+    # alternately at the largest size.
+    pair = {m: [] for m in ("fins", "fins-linear")}
+    for _ in range(reps):
+        for m in pair:
+            pair[m].append(vector_rate(size, max(5, min(2000, 200_000 // size)), 1, actuator=m))
+    linear_ratio = max(pair["fins"]) / max(pair["fins-linear"])
+    print(
+        f"{f'vector env N={size} fins / fins-linear':<46} {linear_ratio:>12.3f} (best of {reps} "
+        "each, alternating)"
+    )
     n_all, n_trig, floor, per_call, per_trig = numpy_floor(size, reps)
     print(
         f"numpy floor at N={size}: {n_all} ufunc calls per step ({n_trig} cos/sin) x their "
@@ -258,6 +272,12 @@ def main(argv=None):
     print(
         f"target: default single env >= 0.5 x Pendulum-v1: {single['fins']:.2f} "
         f"({met[single['fins'] >= 0.5]})"
+    )
+    single_ratio = single["fins"] / single["fins-linear"]
+    print(
+        f"target: default single env within 10 % of fins-linear: {single_ratio:.2f} "
+        f"({met[single_ratio >= 0.9]}); vector N={size} within 20 %: {linear_ratio:.2f} "
+        f"({met[linear_ratio >= 0.8]})"
     )
     slowest = min(frames.values())
     print(f"target: rgb_array rendering >= 50 frames/s: {slowest:.0f} ({met[slowest >= 50]})")

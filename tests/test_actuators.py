@@ -44,7 +44,9 @@ def _run(act, commands, speeds, state=None):
 def test_unknown_mode_names_the_nearest():
     with pytest.raises(ValueError, match=r"did you mean 'fins-resolved'\?") as info:
         make_actuator("fins_resolved", dt=DT, substeps=SUBSTEPS)
-    assert "('fins', 'ideal', 'fins-resolved')" in str(info.value)
+    assert "('fins', 'ideal', 'fins-resolved', 'fins-linear', 'fins-linear-resolved')" in str(
+        info.value
+    )
     with pytest.raises(ValueError, match=r"'idael'.*did you mean 'ideal'\?"):
         make_actuator("idael", dt=DT, substeps=SUBSTEPS)
 
@@ -67,7 +69,16 @@ def test_factory_rejects_bad_arguments(kwargs, error, message):
         make_actuator("fins", **args)
 
 
-@pytest.mark.parametrize(("mode", "size"), [("ideal", 0), ("fins", 4), ("fins-resolved", 20)])
+@pytest.mark.parametrize(
+    ("mode", "size"),
+    [
+        ("ideal", 0),
+        ("fins", 4),
+        ("fins-resolved", 7),
+        ("fins-linear", 4),
+        ("fins-linear-resolved", 20),
+    ],
+)
 def test_interface(mode, size):
     act = _make(mode)
     assert act.mode == mode and act.state_size == size
@@ -79,7 +90,9 @@ def test_interface(mode, size):
     state, tau = act.step(act.initial_state((2,)), np.zeros((2, 4)), np.ones(2))
     assert state.shape == (2, size) and tau.shape == (2, SUBSTEPS, 4)
     assert act.capacity(np.zeros((3, 2))).shape == (3, 2, 4)
-    assert set(ACTUATOR_MODES) == {"ideal", "fins", "fins-resolved"}
+    assert set(ACTUATOR_MODES) == {
+        *("ideal", "fins", "fins-resolved", "fins-linear", "fins-linear-resolved")
+    }
 
 
 @pytest.mark.parametrize("mode", ACTUATOR_MODES)
@@ -126,7 +139,7 @@ def test_normalize_roundtrip_and_clip():
 
 
 def test_fin_capacities_are_garrick_at_the_amplitude_limit():
-    act = _make("fins")
+    act = _make("fins-linear")
     caudal, dorsal = CaudalFinParams(), DorsalFinParams()
     # docs/model.md §6.5: 100 N at 2.57 m/s and 5.27 Hz needs h0 = 0.0720 m.
     assert act.amplitude_limits[0] == pytest.approx(0.0720, abs=5e-5)
@@ -163,7 +176,7 @@ def test_fin_capacities_are_garrick_at_the_amplitude_limit():
     np.testing.assert_array_equal(cap[-1], CAPACITIES)  # faster than cruise: drive-limited
 
 
-@pytest.mark.parametrize("mode", ["fins", "fins-resolved"])
+@pytest.mark.parametrize("mode", ["fins-linear", "fins-linear-resolved"])
 def test_full_command_settles_at_capacity(mode):
     act = _make(mode)
     speeds = np.array([0.0, 0.8, 2.57, 3.5])
@@ -171,7 +184,7 @@ def test_full_command_settles_at_capacity(mode):
     _, tau = _run(act, [np.broadcast_to(cmd, (4, 4))] * 100, [speeds] * 100)
     cap = act.capacity(speeds) * np.sign(cmd)
     window = tau[:, -round(20 / 6.0 / H) :]  # last 3.33 s: 20 dorsal cycles, 17.6 caudal
-    tol = 2e-3 if mode == "fins" else 1.2e-2  # the resolved fins carry the fit's error
+    tol = 2e-3 if mode == "fins-linear" else 1.2e-2  # the resolved fins carry the fit's error
     np.testing.assert_allclose(window.mean(axis=1), cap, rtol=tol)
 
 
@@ -185,7 +198,7 @@ def test_fins_agree_with_resolved_fins_over_whole_cycles():
     speeds = np.array([0.0, 0.5, 1.0, 2.57, 4.0, -1.5])
     cmd = np.repeat(commands, len(speeds), axis=0)  # batch of 24 cases
     u = np.tile(speeds, len(commands))
-    fins, resolved = _make("fins"), _make("fins-resolved")
+    fins, resolved = _make("fins-linear"), _make("fins-linear-resolved")
     n_steps, warm = 160, 60  # 3 s of settling (16 amplitude time constants), 5 s recorded
     _, tf = _run(fins, [cmd] * n_steps, [u] * n_steps)
     _, tr = _run(resolved, [cmd] * n_steps, [u] * n_steps)
@@ -213,7 +226,7 @@ def test_fins_agree_with_resolved_fins_over_whole_cycles():
 
 
 def test_resolved_ripple_is_at_twice_the_flapping_frequency():
-    act = _make("fins-resolved")
+    act = _make("fins-linear-resolved")
     _, tau = _run(act, [np.array([1.0, 0, 0, 0])] * 120, [np.array(2.57)] * 120)
     x = tau[-1000:, 0]  # 10 s of caudal force
     spec = np.abs(np.fft.rfft(x - x.mean()))
@@ -229,7 +242,7 @@ def test_resolved_force_matches_independent_filter_simulation():
     # interpolated input), T = 2 pi rho b s_p y_f^2 times the reverse ratio, averaged per
     # hull sub-step.
     caudal = CaudalFinParams(reverse_thrust_ratio=0.5)
-    act = _make("fins-resolved", caudal=caudal)
+    act = _make("fins-linear-resolved", caudal=caudal)
     speed, command, n_steps = 1.2, -0.6, 8
     _, tau = _run(act, [np.array([command, 0, 0, 0])] * n_steps, [np.array(speed)] * n_steps)
 
@@ -254,7 +267,7 @@ def test_resolved_force_matches_independent_filter_simulation():
 def test_amplitude_limits_make_the_nominal_capacity_by_phasor_garrick():
     """Independent of the closed form the actuator sizes its strokes with: Garrick's general
     phasor thrust (fins.foil_performance) at each amplitude limit, nominal speed and f_max."""
-    act = _make("fins")
+    act = _make("fins-linear")
     multiplier = [1.0, act.dorsal.n_fins, act.dorsal.n_fins, act.dorsal.n_fins]
     multiplier[3] *= act.dorsal.yaw_lever_arm
     fins = (act.caudal, act.dorsal, act.dorsal, act.dorsal)
@@ -264,7 +277,7 @@ def test_amplitude_limits_make_the_nominal_capacity_by_phasor_garrick():
         assert k * thrust == pytest.approx(cap, rel=1e-12)
 
 
-@pytest.mark.parametrize("mode", ["fins", "fins-resolved"])
+@pytest.mark.parametrize("mode", ["fins-linear", "fins-linear-resolved"])
 def test_amplitude_is_drive_limited_above_cruise(mode):
     # Flapping at full amplitude at low speed, then the inflow jumps above cruise: the drive
     # cuts the amplitude to 1/sqrt(r) at once, so the force stays at its nominal value.
@@ -275,7 +288,7 @@ def test_amplitude_is_drive_limited_above_cruise(mode):
     r = act.speed_ratio(4.0)
     assert np.all(r > 1.02)
     assert np.all(state[:4] <= 1.0 / np.sqrt(r) + 1e-12)
-    if mode == "fins":
+    if mode == "fins-linear":
         np.testing.assert_allclose(tau, np.broadcast_to(CAPACITIES, tau.shape), rtol=1e-12)
 
 
@@ -294,7 +307,7 @@ _speed = st.lists(st.floats(-6.0, 30.0, allow_nan=False), min_size=12, max_size=
     commands=_cmd,
     speeds=_speed,
     reverse=st.sampled_from([1.0, 0.4, 0.0]),
-    mode=st.sampled_from(["fins", "ideal"]),
+    mode=st.sampled_from(["fins", "fins-linear", "ideal"]),
 )
 def test_no_channel_exceeds_its_capacity(commands, speeds, reverse, mode):
     act = _make(mode, caudal=CaudalFinParams(reverse_thrust_ratio=reverse))
@@ -303,14 +316,16 @@ def test_no_channel_exceeds_its_capacity(commands, speeds, reverse, mode):
         state, tau = act.step(state, np.array(c), u)
         cap = act.capacity(u)
         assert np.all(np.abs(tau) <= cap)
-        if mode == "fins":
+        if mode != "ideal":
             assert np.all(tau[:, 0] >= -reverse * cap[0])  # reverse thrust ratio
+        if mode == "fins":  # sway and yaw share the dorsal strokes: the unit disc
+            assert np.all((tau[:, 1] / cap[1]) ** 2 + (tau[:, 3] / cap[3]) ** 2 <= 1 + 1e-12)
 
 
 # ------------------------------------------------------------------ fin dynamics
 
 
-@pytest.mark.parametrize("mode", ["fins", "fins-resolved"])
+@pytest.mark.parametrize("mode", ["fins-linear", "fins-linear-resolved"])
 def test_step_command_rises_over_several_steps(mode):
     act = _make(mode)
     _, tau = _run(act, [np.ones(4)] * 30, [np.array(1.0)] * 30)
@@ -322,13 +337,13 @@ def test_step_command_rises_over_several_steps(mode):
     assert np.all(per_step[3] < 0.75 * final)
     assert np.all(per_step[1] > per_step[0]) and np.all(per_step[3] > per_step[1])
     last = tau[-round(3 / 5.27 / H) :].mean(axis=0)  # last 3 caudal cycles (3.4 dorsal)
-    np.testing.assert_allclose(last, final, rtol=0.02 if mode == "fins" else 0.04)
-    if mode == "fins":
+    np.testing.assert_allclose(last, final, rtol=0.02 if mode == "fins-linear" else 0.04)
+    if mode == "fins-linear":
         assert np.all(np.diff(tau, axis=0) >= 0)  # monotone rise, no overshoot
 
 
 def test_sign_reversal_passes_through_zero():
-    act = _make("fins")
+    act = _make("fins-linear")
     state, _ = _run(act, [np.ones(4)] * 40, [np.array(1.0)] * 40)
     _, tau = _run(act, [-np.ones(4)] * 40, [np.array(1.0)] * 40, state=state)
     cap = act.capacity(1.0)
@@ -396,13 +411,15 @@ def test_inputs_are_not_mutated(mode):
 
 def test_custom_capacities_and_fins():
     # A bigger nominal needs a bigger amplitude, in proportion to sqrt(capacity).
-    base = _make("fins")
-    big = _make("fins", capacities=[200.0, 50.0, 50.0, 4.0])
+    base = _make("fins-linear")
+    big = _make("fins-linear", capacities=[200.0, 50.0, 50.0, 4.0])
     np.testing.assert_allclose(
         big.amplitude_limits / base.amplitude_limits, np.sqrt([2.0, 1.0, 1.0, 4.0])
     )
     # A longer amplitude lag slows the rise.
-    slow = _make("fins", caudal=dataclasses.replace(CaudalFinParams(), amplitude_lag_cycles=3.0))
+    slow = _make(
+        "fins-linear", caudal=dataclasses.replace(CaudalFinParams(), amplitude_lag_cycles=3.0)
+    )
     _, fast_tau = _run(base, [np.ones(4)] * 4, [np.array(1.0)] * 4)
     _, slow_tau = _run(slow, [np.ones(4)] * 4, [np.array(1.0)] * 4)
     assert slow_tau[-1, 0] < fast_tau[-1, 0]
@@ -427,7 +444,7 @@ def test_one_vehicle_on_floats_matches_the_arrays_bit_for_bit(
     )
     floats = act.initial_state().tolist()
     batch = act.initial_state((3,))
-    for c, u in zip(commands[:4] if mode == "fins-resolved" else commands, speeds, strict=False):
+    for c, u in zip(commands[:4] if mode.endswith("resolved") else commands, speeds, strict=False):
         c = np.clip(c, -1.0, 1.0)
         floats, tau_floats = act.step_components(floats, c.tolist(), u)
         batch, tau_batch = act.step_trusted(batch, np.tile(c, (3, 1)), np.full(3, u))

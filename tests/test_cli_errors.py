@@ -402,11 +402,11 @@ def test_checkpoint_files_get_the_umask_mode(tmp_path):
     model = PPO("MlpPolicy", vec, n_steps=8, batch_size=8, device="cpu")
     old = os.umask(0o022)
     try:
-        save_policy(tmp_path, model, vec)
+        save_policy(tmp_path, model, vec, fixed_names=True)
         save_checkpoint(tmp_path / "checkpoint", model, vec, {})
     finally:
         os.umask(old)
     files = [p for p in tmp_path.rglob("*") if p.is_file()]
-    assert len(files) == 5
+    assert len(files) == 6  # each folder: the manifest, the model and its statistics
     for path in files:
         assert stat.S_IMODE(path.stat().st_mode) == 0o644, (path, oct(path.stat().st_mode))

@@ -123,6 +123,7 @@ def test_a_toy_trajectory_and_agent_through_the_documented_routes(tmp_path):
     toy, pid = records
     # the toy reference's own period (20 s) set the episode: the copy's code ran
     assert pid["duration"] == pytest.approx(20.0) and not pid["terminated"]
-    # full surge (2.6 m/s) runs away from a 0.3 m/s line until the error passes 20 m
-    assert toy["terminated"] and toy["duration"] < 20.0
+    # full surge (the default fins reach about 1.5 m/s in 20 s from rest) runs away from a
+    # 0.3 m/s line, about 12 m ahead of it at the end (measured); the PID stays on it
+    assert toy["max_error"] > 10.0 and pid["max_error"] < 2.0
     assert pid["itae"] < toy["itae"]

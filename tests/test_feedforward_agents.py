@@ -122,13 +122,17 @@ def test_the_names_say_what_the_agents_are():
 
 @pytest.mark.slow  # 10 episodes: ~12 s
 def test_inverse_dynamics_agent_is_the_old_feedforward():
-    """Every golden ``feedforward`` record (every env id, seeds 0 and 1), bit for bit, from
-    ``ff-inverse-dynamics``."""
-    golden = json.loads(record.GOLDEN.read_text())
+    """Every ``feedforward`` record of the recording before issue #12 (every env id, seeds 0
+    and 1), bit for bit, from ``ff-inverse-dynamics`` on that recording's fins and tasks."""
+    golden = json.loads(record.PREVIOUS.read_text())
     want = [r for r in golden["classical_metrics"] if r["agent"] == "feedforward"]
     assert len(want) == len(bauv_env.ENV_IDS) * len(record.SEEDS)
     got, _ = evaluate(
-        ["ff-inverse-dynamics"], list(bauv_env.ENV_IDS), list(record.SEEDS), progress=False
+        ["ff-inverse-dynamics"],
+        list(bauv_env.ENV_IDS),
+        list(record.SEEDS),
+        env_kwargs={"actuator": "fins-linear", **record.PREVIOUS_KWARGS},
+        progress=False,
     )
     renamed = {"saturation": "command_saturation"}  # as tests/test_golden.py (issue #11)
     for g, w in zip(got, want, strict=True):

@@ -15,14 +15,15 @@ FINS = [CaudalFinParams(), DorsalFinParams()]
 IDS = ["caudal", "dorsal"]
 
 
-def garrick_1936(rho, b, a, span, u, f, h0, alpha0, phi, c=None, n=512):
+def garrick_1936(rho, b, a, span, u, f, h0, alpha0, phi, c=None, n=512, series=False):
     """Mean thrust (N) by Garrick, NACA Report 567 (1936), evaluated in the time domain.
 
     Independent of the project's phasor code: h = h0 sin(wt), alpha = alpha0 sin(wt + phi)
     (h down, alpha nose up, pivot a semichords aft of mid-chord), C(k) from the Hankel
     functions, L = pi rho b^2 (h'' + U alpha' - b a alpha'') + 2 pi rho U b C Q,
     Q = h' + U alpha + b (1/2 - a) alpha', leading-edge suction S = (sqrt 2 / 2)(2 C Q - b alpha'),
-    P_x = pi rho b S^2 - alpha L, averaged over one period, times the span.
+    P_x = pi rho b S^2 - alpha L, averaged over one period, times the span. ``series``: the
+    instantaneous thrust at t = j / (n f) instead (N, n samples).
     """
     w = 2 * math.pi * f
     if c is None:
@@ -42,7 +43,8 @@ def garrick_1936(rho, b, a, span, u, f, h0, alpha0, phi, c=None, n=512):
     cq = re(c * q_hat)
     lift = math.pi * rho * b**2 * (h_dd + u * al_d - b * a * al_dd) + 2 * math.pi * rho * u * b * cq
     suction = math.sqrt(2) / 2 * (2 * cq - b * al_d)
-    return span * float(np.mean(math.pi * rho * b * suction**2 - al * lift))
+    thrust = span * (math.pi * rho * b * suction**2 - al * lift)
+    return thrust if series else float(np.mean(thrust))
 
 
 @pytest.mark.parametrize("fin", FINS, ids=IDS)
@@ -55,13 +57,13 @@ def test_envelope_inside_limits_0_to_3(fin):
     assert np.all(env.heave[m] <= fin.stroke_ratio * fin.chord * (1 + 1e-9))
     assert np.all(env.frequency[m] <= fin.f_max * (1 + 1e-9))
     assert np.all(env.thrust[m] > 0)  # it pushes from rest to 3 m/s
+    assert np.all(env.pitch[m] <= fin.pitch_amplitude_max * (1 + 1e-9))
     garrick = m & ~env.quasi_steady
-    assert np.all(env.pitch[garrick] <= fin.pitch_amplitude_max * (1 + 1e-9))
     st = 2 * env.frequency[garrick] * env.heave[garrick] / env.speed[garrick]
     assert np.all(st <= fin.strouhal_max * (1 + 1e-9))
-    op = env.operating_point(1.0)
-    assert set(op) >= {"frequency", "heave", "pitch", "phase", "pivot", "semichord", "span"}
-    assert op["semichord"] == fin.semichord and op["pivot"] == fin.pivot
+    # No step of more than 6 % between neighbouring table nodes (0.025 / 0.01 m/s apart;
+    # computed 5.7 %, where the QS stroke's path angle alpha_m steps on its grid).
+    assert np.max(np.abs(np.diff(env.thrust[m])) / env.thrust[m][:-1]) < 0.06
 
 
 @pytest.mark.parametrize("fin", FINS, ids=IDS)
@@ -79,7 +81,7 @@ def test_garrick_regime_thrust_is_garricks(fin):
 def test_continuity_at_the_handover(fin):
     env = fin_envelope(fin, RHO)
     assert env.handover == fin.handover_inflow
-    assert abs(env.handover_mismatch) <= 0.03  # QS capacity at U_h vs Garrick's, computed 2 %
+    assert abs(env.handover_mismatch) <= 0.01  # QS capacity at U_h vs Garrick's, computed 0.5 %
     assert 0.3 < env.kappa < 1.5
 
 
@@ -113,3 +115,238 @@ def test_fins_command_writes_its_files(tmp_path):
     for name in ("fins.png", "fins.md", "fins.json"):
         assert (tmp_path / name).stat().st_size > 0
     assert "feasib" in (tmp_path / "fins.md").read_text()
+
+
+# --------------------------------------- the default actuator "fins" (its operating points)
+
+SPEEDS = (0.0, 0.4, 1.1, 1.7, 1.99, 2.0, 2.33, 2.57, 3.0)  # m/s, both regimes and the hand-over
+COMMANDS = (
+    (1.0, 1.0, 1.0, 1.0),  # every channel at capacity (sway and yaw share the dorsal strokes)
+    (0.35, -1.0, 0.4, 0.8),
+    (-1.0, 0.3, -0.05, -1.0),  # reverse thrust
+    (0.04, 0.02, 0.0, 0.1),  # small strokes
+)
+
+
+def _fins(**kwargs):
+    from bauv_env.actuators import make_actuator
+
+    return make_actuator("fins", dt=0.05, substeps=1, **kwargs)
+
+
+@pytest.mark.slow  # 36 operating points: ~30 s
+def test_operating_points_stay_inside_the_limits_and_deliver_their_kinematics_thrust():
+    from bauv_env.fin_operating_point import FIN_NAMES
+
+    act = _fins()
+    seen = set()
+    for u in SPEEDS:
+        for c in COMMANDS:
+            op = act.operating_point(c, u)
+            for name in FIN_NAMES:
+                r, fin = op[name], act.caudal if name == "caudal" else act.dorsal
+                assert r["aoa"] <= fin.alpha_max * (1 + 1e-9), (name, u, c)
+                assert r["drive_force"] <= fin.drive_force_max * (1 + 1e-9), (name, u, c)
+                assert r["drive_moment"] <= fin.drive_moment_max * (1 + 1e-9), (name, u, c)
+                assert r["heave"] <= fin.stroke_ratio * fin.chord * (1 + 1e-9)
+                assert r["pitch"] <= fin.pitch_amplitude_max * (1 + 1e-9)
+                assert 0.0 < r["frequency"] <= fin.f_max * (1 + 1e-9)
+                assert (r["pivot"], r["semichord"], r["span"]) == (
+                    fin.pivot, fin.semichord, fin.span
+                )  # fmt: skip
+                if r["force"] == 0.0:
+                    assert r["thrust"] == 0.0 and r["heave"] == 0.0
+                    continue
+                seen.add(r["regime"])
+                if r["regime"] == "garrick":
+                    ref = garrick_1936(
+                        RHO, fin.semichord, fin.pivot, fin.span, u,
+                        r["frequency"], r["heave"], r["pitch"], r["phase"],
+                    )  # fmt: skip
+                    assert r["force"] == pytest.approx(ref, rel=0.01), (name, u, c)
+                    assert 2 * r["frequency"] * r["heave"] / u <= fin.strouhal_max * (1 + 1e-9)
+                else:  # the quasi-steady stroke's thrust is the momentum of its induced flow
+                    area = 2 * r["heave"] * fin.span
+                    v = r["induced"]
+                    momentum = 2 * RHO * area * (u + v) * v
+                    assert r["thrust"] == pytest.approx(momentum, rel=1e-3), (name, u, c)
+                    assert r["force"] == pytest.approx(r["thrust"], rel=0.01), (name, u, c)
+            # The fins' forces add up to the delivered generalized force (the pair's geometry:
+            # fore-aft components at -+ yaw_lever_arm to port and starboard).
+            tau = op["tau"]
+            lever = act.dorsal.yaw_lever_arm
+            port, stbd = op["dorsal_port"], op["dorsal_starboard"]
+            assert tau[1] == pytest.approx(
+                port["force"] * math.cos(port["direction"])
+                + stbd["force"] * math.cos(stbd["direction"]), abs=1e-9
+            )  # fmt: skip
+            assert tau[3] == pytest.approx(
+                lever * (port["force"] * math.sin(port["direction"])
+                         - stbd["force"] * math.sin(stbd["direction"])), abs=1e-9
+            )  # fmt: skip
+            heave = op["heave_port"]
+            assert tau[2] == pytest.approx(2 * heave["force"] * math.cos(heave["direction"]))
+            assert abs(tau[0]) == pytest.approx(op["caudal"]["force"])
+    assert seen == {"garrick", "quasi-steady"}
+
+
+def test_operating_point_is_what_the_step_settles_on():
+    act = _fins()
+    for u, c in ((0.6, (0.5, -0.7, 0.2, 0.9)), (2.57, (1.0, 0.3, -1.0, -0.2))):
+        state = act.initial_state()
+        for _ in range(200):  # 10 s: 50 lag time constants
+            state, tau = act.step(state, np.array(c), u)
+        op_tau = [0.0] * 4
+        # tau only, without the kinematics' cost: the settled targets of the same kernel
+        from bauv_env.fin_actuators import channel_targets
+
+        caps, targets = channel_targets(
+            c, *(float(x) for x in act.fin_capacities(u)), act._cap, act._fins, None, _SCALAR()
+        )
+        op_tau = [cap * a * abs(a) for cap, a in zip(caps, targets, strict=True)]
+        np.testing.assert_allclose(tau[0], op_tau, rtol=1e-12, atol=1e-12)
+
+
+def _SCALAR():
+    from bauv_env.elementwise import SCALAR
+
+    return SCALAR
+
+
+def test_sway_and_yaw_share_the_dorsal_strokes():
+    act = _fins()
+    u = 1.0
+    cap = act.capacity(u)
+    nominal = act.capacities
+
+    def settled(c):
+        state = act.initial_state()
+        for _ in range(200):
+            state, tau = act.step(state, np.array(c), u)
+        return tau[0]
+
+    # Inside the disc: delivered as asked.
+    ask = np.array([0.0, 0.3, 0.0, 0.5])
+    got = settled(ask)
+    assert (ask[1] * nominal[1] / cap[1]) ** 2 + (ask[3] * nominal[3] / cap[3]) ** 2 < 1
+    np.testing.assert_allclose(got[[1, 3]], ask[[1, 3]] * nominal[[1, 3]], rtol=1e-9)
+    # Outside: on the circle, in the asked direction (normalised units).
+    ask = np.array([0.0, 1.0, 0.0, 1.0])
+    got = settled(ask)
+    d = got[[1, 3]] / cap[[1, 3]]
+    assert np.hypot(*d) == pytest.approx(1.0, rel=1e-9)
+    want = ask[[1, 3]] * nominal[[1, 3]] / cap[[1, 3]]
+    assert d[0] / d[1] == pytest.approx(want[0] / want[1], rel=1e-9)
+    # During transients the pair never leaves the disc: |A_Y|^4 + |A_N|^4 <= 1 is convex and
+    # the lag moves the amplitudes on straight lines between points inside it.
+    rng = np.random.default_rng(3)
+    state = act.initial_state()
+    for _ in range(300):
+        state, tau = act.step(state, rng.uniform(-1, 1, 4), rng.uniform(0.0, 3.0))
+        assert state[1] ** 4 + state[3] ** 4 <= 1 + 1e-12
+
+
+def test_odd_dorsal_fins_are_refused():
+    with pytest.raises(ValueError, match="n_fins = 3.*even"):
+        _fins(dorsal=DorsalFinParams(n_fins=3))
+
+
+def test_operating_point_rejects_bad_input():
+    act = _fins()
+    with pytest.raises(ValueError, match=r"command must have shape \(4,\)"):
+        act.operating_point([1.0, 0.0], 1.0)
+    with pytest.raises(ValueError, match="inflow_speed"):
+        act.operating_point([1.0, 0.0, 0.0, 0.0], float("nan"))
+
+
+def test_the_linear_fins_stay_available_and_differ():
+    from bauv_env.actuators import make_actuator
+
+    linear = make_actuator("fins-linear", dt=0.05, substeps=1)
+    # Today's model is kept as it was: 84 N at rest and the nominal 100 N at 2.57 m/s (its own
+    # tests are tests/test_actuators.py); the envelope makes less.
+    assert linear.capacity(0.0)[0] == pytest.approx(84.0, abs=0.05)
+    assert linear.capacity(2.57)[0] == pytest.approx(100.0)
+    assert _fins().capacity(2.57)[0] < 0.65 * 100.0
+
+
+# ------------------------------------------------------------ "fins-resolved": the stroke's ripple
+
+
+def test_resolved_waveform_is_garricks_instantaneous_thrust():
+    env = fin_envelope(CaudalFinParams(), RHO)
+    fin = CaudalFinParams()
+    i = int(np.flatnonzero(env.speed == 2.57)[0])  # a Garrick node
+    n = 256
+    ref = garrick_1936(
+        RHO, fin.semichord, fin.pivot, fin.span, 2.57,
+        env.frequency[i], env.heave[i], env.pitch[i], env.phase[i], n=n, series=True,
+    )  # fmt: skip
+    phase = 2 * math.pi * np.arange(n) / n
+    orders = np.arange(env.harmonics.shape[1])
+    wave = np.real(np.exp(1j * np.outer(phase, orders)) @ env.harmonics[i])
+    np.testing.assert_allclose(wave, ref, rtol=1e-9, atol=1e-9 * np.max(np.abs(ref)))
+
+
+@pytest.mark.parametrize("u", [0.5, 2.57])
+def test_resolved_fins_average_to_the_cycle_mean(u):
+    from bauv_env.actuators import make_actuator
+
+    c = np.array([1.0, 0.4, -0.6, 0.7])
+    mean = make_actuator("fins", dt=0.05, substeps=7)
+    resolved = make_actuator("fins-resolved", dt=0.05, substeps=7)
+    sm, sr = mean.initial_state(), resolved.initial_state()
+    tm, tr = [], []
+    for _ in range(1000):  # 50 s: about 200 caudal cycles
+        sm, a = mean.step(sm, c, u)
+        sr, b = resolved.step(sr, c, u)
+        tm.append(a)
+        tr.append(b)
+    tm, tr = np.concatenate(tm[100:]), np.concatenate(tr[100:])
+    np.testing.assert_allclose(tr.mean(axis=0), tm.mean(axis=0), rtol=5e-3)
+    assert np.all(np.abs(tr).max(axis=0) > 1.2 * np.abs(tm.mean(axis=0)))  # it ripples
+
+
+# ------------------------------------------------------------------- the shipped tables
+
+
+@pytest.mark.slow  # recomputes both default envelopes: ~30 s
+def test_shipped_tables_are_the_computation():
+    from bauv_env.fin_kinematics import ARRAYS, compute_envelope
+
+    for fin in FINS:
+        shipped, computed = fin_envelope(fin, RHO), compute_envelope(fin, RHO)
+        assert shipped is not computed
+        for k in (*ARRAYS, "harmonics", "quasi_steady"):
+            np.testing.assert_array_equal(getattr(shipped, k), getattr(computed, k), err_msg=k)
+        for k in ("pivot", "semichord", "span", "handover", "kappa", "handover_mismatch"):
+            assert getattr(shipped, k) == getattr(computed, k)
+
+
+def test_a_fin_not_in_the_file_is_not_taken_from_it():
+    from bauv_env.fin_kinematics import envelope_key
+    from bauv_env.fin_tables import shipped_envelope
+
+    assert shipped_envelope(envelope_key(CaudalFinParams(), RHO)) is not None
+    for fin, rho in (
+        (CaudalFinParams(profile_drag_coefficient=0.03), RHO),
+        (CaudalFinParams(), 1000.0),
+        (DorsalFinParams(alpha_max=0.3), RHO),
+    ):
+        assert shipped_envelope(envelope_key(fin, rho)) is None
+
+
+# ------------------------------------- the references the fins can fly (docs/model.md §5.3)
+
+
+def test_default_references_are_within_the_fins_margin():
+    from bauv_env.feasibility import path_feasibility
+    from bauv_env.references import make_reference
+
+    act = _fins()
+    for name in ("lemniscate", "helix", "circle", "paper_literal"):
+        assert path_feasibility(make_reference(name), act)["worst"] <= 0.8, name
+    # Why the figure-eight is flown at 0.125 rad/s: at 0.15 its surge demand where the path
+    # turns back in x exceeds the caudal fin's capacity there.
+    slow = path_feasibility(make_reference("lemniscate", omega=0.15), act)
+    assert slow["ratio"][0] > 1.05 and abs(slow["at_speed"]) < 0.15

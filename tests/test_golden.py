@@ -1,11 +1,15 @@
 """Behaviour is kept: today's outputs against the golden ones, bit for bit.
 
 ``tests/golden/golden.json`` was written by ``tests/golden/record.py`` on the commit it names
-(``recorded_on``), before the step and the training code were reorganised. Each part here
-recomputes one part of that file with the same recorder and must give the same bits: every
-classical agent's metrics on every registered env id (seeds 0 and 1), the trajectory hashes of
-the single and the vector env for each actuator mode, and the policy of a short seeded PPO run.
-A deliberate change of behaviour re-records the file, in a commit that says why.
+(``recorded_on``): the constrained fins of issue #12 and the figure-eight at 0.125 rad/s. Each
+part here recomputes one part of that file with the same recorder and must give the same bits:
+every classical agent's metrics on every registered env id (seeds 0 and 1), the trajectory
+hashes of the single and the vector env for each actuator mode, and the policy of a short
+seeded PPO run. A deliberate change of behaviour re-records the file, in a commit that says why.
+
+``tests/golden/golden_36c74fd.json`` is the recording before issue #12: its fins are kept as
+``"fins-linear"`` and ``"fins-linear-resolved"``, which with omega = 0.15 must still reproduce
+their trajectories (and ``tests/test_feedforward_agents.py`` the feedforward agent's metrics).
 """
 
 from __future__ import annotations
@@ -20,17 +24,10 @@ sys.path.insert(0, str(Path(__file__).with_name("golden")))
 import record  # noqa: E402
 
 GOLDEN = json.loads(record.GOLDEN.read_text())
-
-# The one deliberate change since the recording (issue #11): score() used to overwrite
-# tracking_metrics's "saturation" (delivered force at capacity) with a command-based fraction
-# (|a_i| >= 1 - 1e-6). Each definition now has its own key, so the golden "saturation" is
-# today's "command_saturation" (same bits: the env clips actions, so a command at the limit is
-# exactly +-1), and today's "saturation" (the force-based one) has no golden value.
-RENAMED = {"saturation": "command_saturation"}  # golden key -> today's key
-NOT_RECORDED = {"saturation"}  # today's keys that the golden file does not hold
+PREVIOUS = json.loads(record.PREVIOUS.read_text())
 
 
-@pytest.mark.slow  # 40 episodes: ~25 s
+@pytest.mark.slow  # 50 episodes: ~30 s
 def test_classical_agents_score_as_recorded():
     got = record.classical_metrics()
     want = GOLDEN["classical_metrics"]
@@ -41,9 +38,7 @@ def test_classical_agents_score_as_recorded():
         assert 0.0 <= g["saturation"] <= 1.0
         # repr compares floats bit for bit and NaN equal to NaN (a step metric the zero
         # agent never reaches is NaN)
-        assert {k: repr(v) for k, v in g.items() if k not in NOT_RECORDED} == {
-            RENAMED.get(k, k): repr(v) for k, v in w.items()
-        }, (
+        assert {k: repr(v) for k, v in g.items()} == {k: repr(v) for k, v in w.items()}, (
             w["agent"],
             w["env_id"],
             w["seed"],
@@ -63,3 +58,10 @@ def test_vector_env_trajectory_as_recorded(actuator):
 @pytest.mark.slow  # one training subprocess: ~10 s
 def test_ppo_policy_as_recorded():
     assert record.ppo_policy_hash() == GOLDEN["ppo_policy"]
+
+
+@pytest.mark.parametrize(("actuator", "recorded_as"), list(record.PREVIOUS_MODES.items()))
+def test_previous_fins_reproduce_their_recording(actuator, recorded_as):
+    kwargs = record.PREVIOUS_KWARGS
+    assert record.single_env_hash(actuator, **kwargs) == PREVIOUS["single_env"][recorded_as]
+    assert record.vector_env_hash(actuator, **kwargs) == PREVIOUS["vector_env"][recorded_as]

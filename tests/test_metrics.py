@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from bauv_env import metric_table as MT
 from bauv_env import metrics as M
 from bauv_env import step_response as S
+from bauv_env import tracking_phase as TP
 from bauv_env.params import CAPACITIES
 
 LN9, LN50 = math.log(9.0), math.log(50.0)
@@ -535,13 +536,16 @@ def test_module_has_no_env_or_gymnasium_import():
     assert names <= {"__future__", "math", "numpy"}, names
     # the step response and the metric table: the standard library, numpy and each other only
     allowed = {"__future__", "math", "numpy", "dataclasses", "collections.abc", "typing"}
-    for module in (S, MT):
+    for module in (S, MT, TP):
         tree = ast.parse(inspect.getsource(module))
         names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
         for n in ast.walk(tree):
             if isinstance(n, ast.ImportFrom):
                 names.add(n.module if n.level == 0 else f".{n.module}")
-        assert names <= allowed | {".metrics", ".step_response"}, (module.__name__, names)
+        assert names <= allowed | {".metrics", ".step_response", ".tracking_phase"}, (
+            module.__name__,
+            names,
+        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -585,7 +589,7 @@ def test_set_point_response_of_an_agent_that_never_moves():
 # the metric table
 
 
-def _episode(c=1.0, lam=1.0, h=0.05, T=20.0):
+def _episode(c=1.0, lam=1.0, h=0.05, T=40.0):
     """A synthetic set-point episode on y (an underdamped step to 1 m, with x and z wandering),
     its times scaled by ``c`` and its lengths by ``lam``."""
     from types import SimpleNamespace
@@ -646,8 +650,10 @@ def test_table_keys_and_flags():
 
 def test_units_agree_with_the_computation():
     """Scaling lengths by lam and times by c scales each metric by lam^a c^b, as its unit
-    m^a s^b says (fractions and % by 1). The early-window metrics are left out of the time
-    scaling: their window is a fixed 10 s."""
+    m^a s^b says (fractions and % by 1). The early-window and tracking-window metrics are left
+    out of the time scaling (their windows are a fixed 10 s and a fixed start, 30 s), and the
+    acquisition out of both (its threshold is a fixed 0.25 m and its hold a fixed 5 s):
+    tests/test_tracking_phase.py scales them with their constants."""
     powers = {"m² s": (2, 1), "m s": (1, 1), "m s²": (1, 2), "m": (1, 0), "s": (0, 1)}
     powers |= {"": (0, 0), "%": (0, 0)}
     lam, c = 2.0, 4.0
@@ -657,7 +663,9 @@ def test_units_agree_with_the_computation():
         cc = c if scale_time else 1.0
         scaled = MT.compute(_episode(c=cc, lam=lam))
         for m in MT.METRICS:
-            if scale_time and m.key.endswith(f"_{MT.EARLY_WINDOW:g}s"):
+            if m.key in TP.ACQUISITION_KEYS:
+                continue
+            if scale_time and (m.key.endswith(f"_{MT.EARLY_WINDOW:g}s") or m.key in TP.TRACK_KEYS):
                 continue
             a, b = powers[m.unit]
             want = base[m.key] * lam**a * cc**b
@@ -695,7 +703,12 @@ def test_tracking_task_has_no_step_response():
     env.close()
     assert traj.set_point is None
     record = score(traj)
-    want = [m.key for m in MT.METRICS if not m.key.startswith(S.STEP_PREFIX)]
+    # 15 s: the 10 s window fits, the tracking window (from 30 s) does not and is left out
+    want = [
+        m.key
+        for m in MT.METRICS
+        if not m.key.startswith(S.STEP_PREFIX) and m.key not in TP.TRACK_KEYS
+    ]
     assert [k for k in record if k in {m.key for m in MT.METRICS}] == want
 
 

@@ -48,7 +48,8 @@ def test_figure_eight_passes_through_the_origin():
     for k in range(4):
         p, _, _ = ref(k * 2 * math.pi / ref.omega)
         np.testing.assert_allclose(p, 0.0, atol=1e-12)
-    assert ref.period == pytest.approx(83.776, abs=1e-3)
+    assert ref.period == pytest.approx(100.531, abs=1e-3)  # 4 pi / 0.125
+    assert Lemniscate(omega=0.15).period == pytest.approx(83.776, abs=1e-3)
     assert Helix().period == pytest.approx(41.888, abs=1e-3)
 
 
@@ -56,7 +57,7 @@ def test_feasibility_regression_numbers():
     # docs/model.md §5.3 (here with the linear surge drag, psi = 0)
     fast = feasibility(Lemniscate(omega=1.0), surge_quadratic=False)["peak"]
     np.testing.assert_allclose(fast[[0, 1, 3]], [2009.9, 699.1, 30.0], atol=0.05)
-    slow = feasibility(Lemniscate(), surge_quadratic=False)
+    slow = feasibility(Lemniscate(omega=0.15), surge_quadratic=False)
     np.testing.assert_allclose(slow["peak"][[0, 1, 3]], [46.1, 19.7, 0.675], atol=0.05)
     assert slow["feasible"]
     helix = feasibility(Helix(omega=1.0, climb_rate=1.0), surge_quadratic=False)["peak"]

@@ -7,6 +7,12 @@ Run it only on purpose: the file pins the behaviour of the code at the commit th
 It holds every classical agent's metrics on every registered env id for seeds 0 and 1, hashes
 of single-env and vector-env trajectories under fixed random actions for each actuator mode,
 and the hash of a PPO policy after a short, seeded training run.
+
+``golden_36c74fd.json`` is the recording of the previous default fins (pure heave, Garrick
+at any amplitude; figure-eight at omega = 0.15 rad/s), made on 36c74fd before the
+reorganisation of issue #11. Those fins are kept as ``"fins-linear"`` and
+``"fins-linear-resolved"``, and ``tests/test_golden.py`` checks that they, with omega = 0.15,
+still reproduce it (:data:`PREVIOUS_MODES`).
 """
 
 from __future__ import annotations
@@ -23,13 +29,23 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = Path(__file__).with_name("golden.json")
+PREVIOUS = Path(__file__).with_name("golden_36c74fd.json")
+# Today's actuator mode -> its name in PREVIOUS, and the env keywords that restore its tasks.
+PREVIOUS_MODES = {"fins-linear": "fins", "fins-linear-resolved": "fins-resolved", "ideal": "ideal"}
+PREVIOUS_KWARGS = {"omega": 0.15}
 sys.path.insert(0, str(ROOT))
 
-CLASSICAL = ("pid", "hinf", "feedforward", "zero")
+CLASSICAL = ("pid", "hinf", "ff-disturbance", "ff-inverse-dynamics", "zero")
 SEEDS = (0, 1)
-ACTUATORS = ("fins", "ideal", "fins-resolved")
-# (steps, vector envs) per actuator mode: the resolved fins are ~40x slower
-ROLLOUT = {"fins": (400, 3), "ideal": (400, 3), "fins-resolved": (60, 2)}
+ACTUATORS = ("fins", "ideal", "fins-resolved", "fins-linear", "fins-linear-resolved")
+# (steps, vector envs) per actuator mode: the resolved fins are slower
+ROLLOUT = {
+    "fins": (400, 3),
+    "ideal": (400, 3),
+    "fins-resolved": (60, 2),
+    "fins-linear": (400, 3),
+    "fins-linear-resolved": (60, 2),
+}
 INFO_KEYS = (
     "t",
     "position",
@@ -85,11 +101,11 @@ def _actions(steps: int, n: int | None) -> np.ndarray:
     return rng.uniform(-1.3, 1.3, shape)
 
 
-def single_env_hash(actuator: str) -> str:
+def single_env_hash(actuator: str, **env_kwargs) -> str:
     import bauv_env
 
     steps, _ = ROLLOUT[actuator]
-    env = bauv_env.make("BAUV-LemniscateCurrent-v0", actuator=actuator)
+    env = bauv_env.make("BAUV-LemniscateCurrent-v0", actuator=actuator, **env_kwargs)
     obs, info = env.reset(seed=7)
     parts = [obs, *(info[k] for k in INFO_KEYS)]
     for a in _actions(steps, None):
@@ -98,7 +114,7 @@ def single_env_hash(actuator: str) -> str:
     return _hash(*parts)
 
 
-def vector_env_hash(actuator: str) -> str:
+def vector_env_hash(actuator: str, **env_kwargs) -> str:
     import gymnasium as gym
 
     import bauv_env  # noqa: F401
@@ -109,6 +125,7 @@ def vector_env_hash(actuator: str) -> str:
         num_envs=n,
         vectorization_mode="vector_entry_point",
         actuator=actuator,
+        **env_kwargs,
     )
     obs, info = venv.reset(seed=7)
     parts = [obs, *(info[k] for k in INFO_KEYS)]
