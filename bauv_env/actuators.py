@@ -24,8 +24,8 @@ What the vehicle receives depends on the mode:
     pitch <= 45 deg and, where Garrick's linear theory gives the thrust (|u_r| >= 2 m/s),
     Strouhal <= 0.6; below 2 m/s a nonlinear quasi-steady blade-element model with the
     momentum-theory inflow gives it. The capacity is tabulated against |u_r| (shipped with the
-    package, :mod:`bauv_env.fin_tables`): caudal 41.9 N at rest, 62.4 N at 1 m/s, 38.3 N at
-    2 m/s, 60.4 N at the 2.57 m/s cruise (docs/model.md §7.7). A channel's demand d (the
+    package, :mod:`bauv_env.fin_tables`): caudal 40.5 N at rest, 69.1 N at 1 m/s, 45.5 N at
+    2 m/s, 47.2 N at the 2.57 m/s cruise (docs/model.md §7.4). A channel's demand d (the
     fraction of its present capacity the command asks for, |d| <= 1) is made by the stroke
     scaled so that its mean force is d times the capacity: the signed amplitude fraction
     A = sqrt(|d|) (the state) follows its target with the first-order lag T_a =

@@ -258,9 +258,11 @@ class ResolvedFinActuator(FinActuator):
     sub-step of the stroke's instantaneous thrust T(t) = A|A| cap(U) [1 + Re sum_n w_n(U)
     exp(i n phi(t))], w_n = c_n / c_0 the envelope's waveform (FinEnvelope.harmonics: Garrick's
     mean and 2nd harmonic above the hand-over speed, the quasi-steady stroke's first harmonics
-    below), phi advancing at the stroke's frequency f(U). Cycle means equal ``"fins"``; the
-    waveform is the steady stroke's (the wake's transients after a change of amplitude are
-    not resolved; ``"fins-linear-resolved"`` resolves them for pure heave).
+    below), phi advancing at the stroke's frequency: f(U) in the Garrick regime, f(U) |A| below
+    the hand-over, where the command scales the frequency (exact in still water). Cycle means
+    equal ``"fins"``; the waveform is the full steady stroke's (below the hand-over a partial
+    stroke's shape differs somewhat; the wake's transients after a change of amplitude are not
+    resolved; ``"fins-linear-resolved"`` resolves them for pure heave).
 
     State (7,): the 4 amplitude fractions (as ``"fins"``) and the flapping phases (rad, in
     [0, 2 pi)) of the caudal fin, the dorsal pair and the heave pair.
@@ -299,9 +301,18 @@ class ResolvedFinActuator(FinActuator):
         new = np.empty(batch + (self.state_size,))
         new[..., :4] = amps
         tau = tau_mean.copy()
+        # Each fin's amplitude fraction over the step (the mean of its start and end): caudal,
+        # one dorsal fin ((A_Y^4 + A_N^4)^(1/4), the magnitude of its vectored stroke), heave.
+        a0, a1 = np.abs(s[..., :4]), np.abs(amps)
+        fins = [0.5 * (a0[..., 0] + a1[..., 0]), None, 0.5 * (a0[..., 2] + a1[..., 2])]
+        fins[1] = 0.5 * sum((a[..., 1] ** 4 + a[..., 3] ** 4) ** 0.25 for a in (a0, a1))
         # Channel -> fin group: caudal 0; sway and yaw the dorsal pair 1; heave the pair 2.
         for group, which, channels in ((0, 0, (0,)), (1, 1, (1, 3)), (2, 1, (2,))):
             omega, w = self._wave(which, au)
+            # Below the hand-over the command scales the stroke's frequency (operating_point):
+            # f = f(U) |A|, exact in still water, where the thrust goes as f^2.
+            env = self.caudal_envelope if which == 0 else self.dorsal_envelope
+            omega = np.where(au < env.handover, omega * fins[group], omega)
             phi0 = np.broadcast_to(s[..., 4 + group], batch)
             delta = omega * h  # phase swept per sub-step
             k = self._orders

@@ -5,7 +5,8 @@ fin is computed once per process): for one fin and a table of inflow speeds, the
 most mean thrust subject to
 
 * f <= f_max; heave h0 <= stroke_ratio c; pitch amplitude <= pitch_amplitude_max;
-* peak effective angle of attack <= alpha_max;
+* peak effective angle of attack <= alpha_max, in both regimes the angle between the chord and
+  the pivot's local flow (:func:`pivot_angle`; the experiments' definition);
 * peak heave drive force <= drive_force_max and pitch moment <= drive_moment_max (inverse
   dynamics of the foil: its mass, inertia and the aerodynamic loads);
 * in the Garrick regime, Strouhal number 2 f h0 / U <= strouhal_max (where Garrick's thrust is
@@ -13,17 +14,20 @@ most mean thrust subject to
 
 **U >= U_h** (``handover_inflow``, 2 m/s): Garrick. h = h0 sin(wt), alpha = alpha0 sin(wt + phi)
 (Theodorsen's signs, pivot ``params.pivot``), thrust from :func:`bauv_env.fins.garrick_phasors`,
-effective angle |Q_hat| / U with Q = h' + U alpha + b (1/2 - a) alpha' (the three-quarter-chord
-downwash). For a stroke *shape* (f, alpha0 / h0, phi) every limit is linear in h0 and the thrust
-is h0^2 times the shape's unit thrust, so the best h0 of a shape is the smallest of the bounds
-(:func:`shape_capability`); the search is over shapes, on a grid refined twice around its best.
+effective angle |h'_hat + U alpha_hat| / U (linearised). For a stroke *shape* (f, alpha0 / h0,
+phi) every limit is linear in h0 and the thrust is h0^2 times the shape's unit thrust, so the
+best h0 of a shape is the smallest of the bounds (:func:`shape_capability`); the search is over
+shapes, on a grid refined twice around its best.
 
 **U < U_h**: the nonlinear quasi-steady (blade-element) model of :mod:`bauv_env.fin_quasi_steady`
 (path-following pitch, the translational angle alpha_e <= alpha_max, the through-flow U + v from
 the momentum balance T = 2 rho A_d (U + v) v, profile drag ``profile_drag_coefficient``),
-searched over a grid of (f, alpha_m) with, for each, the largest heave inside the limits
-(bisection). Its one calibrated factor, the lift-slope factor kappa, makes the two regimes'
-capacities meet at U_h (FinEnvelope.kappa; the gap left: handover_mismatch).
+searched over a grid of (f, alpha_m), refined twice around its best, with, for each, the
+largest heave inside the limits (bisection). Its one calibrated factor, the lift-slope factor
+kappa, makes the two regimes' capacities meet at U_h (FinEnvelope.kappa; the gap left:
+handover_mismatch). The two models disagree away from U_h (docs/model.md §7.7: with kappa = 1
+the QS capacity is 1.5-4x Garrick's below 1.8 m/s and under it above 2.2 m/s); the envelope
+takes each on its side, so its dip near U_h marks the hand-over, not a physical optimum.
 
 The search runs on coarse speed nodes; the strokes it finds are then evaluated on the table's
 fine nodes (0.025 m/s below U_h, 0.01 m/s above), each node taking the best of them: the upper
@@ -46,6 +50,7 @@ from .theodorsen import theodorsen
 __all__ = [
     "FinEnvelope",
     "fin_envelope",
+    "pivot_angle",
     "compute_envelope",
     "envelope_key",
     "make_envelope",
@@ -73,6 +78,19 @@ def _phasors(fin, rho, u, f, ratio, phi):
     return garrick_phasors(fin, rho, u, w, 1.0 + 0j, al, c)
 
 
+def pivot_angle(u, f, heave, pitch, phi):
+    """Peak linearised angle of attack at the pivot, |i w h_hat + U alpha_hat| / U (rad).
+
+    The angle between the chord and the pivot's local flow, alpha + h' / U to first order: the
+    angle the experiments behind ``alpha_max`` report (Anderson et al. 1998; Read, Hover &
+    Triantafyllou 2003: alpha(t) = theta(t) - atan(h'/U) at the pivot), and the one the
+    quasi-steady regime bounds (its alpha_e). Harmonic, so its peak is its phasor's modulus.
+    ``heave`` (m) and ``pitch`` (rad) are amplitudes, ``phi`` the pitch's phase (rad).
+    """
+    w = 2.0 * np.pi * np.asarray(f, float)
+    return np.abs(1j * w * heave + u * pitch * np.exp(1j * np.asarray(phi, float))) / u
+
+
 def shape_capability(fin, rho, u, f, ratio, phi, *, aoa_speed=None, strouhal=True):
     """Largest h0 (m) of each shape within every limit, its thrust (N) and the binding limit.
 
@@ -84,7 +102,7 @@ def shape_capability(fin, rho, u, f, ratio, phi, *, aoa_speed=None, strouhal=Tru
     g = _phasors(fin, rho, ue, f, ratio, phi)
     with np.errstate(divide="ignore", invalid="ignore"):
         bounds = [
-            fin.alpha_max * ue / np.abs(g["downwash"]),
+            fin.alpha_max / pivot_angle(ue, f, 1.0, ratio, phi),
             fin.drive_force_max / np.abs(g["drive_force"]),
             fin.drive_moment_max / np.abs(g["drive_torque"]),
             (fin.strouhal_max * u / (2.0 * f)) if strouhal else np.inf,
@@ -134,6 +152,7 @@ def _best_shape(fin, rho, u):
 _QS_F = np.linspace(0.1, 1.0, 13)
 _QS_A = np.linspace(0.1, 1.0, 7)
 _QS_BISECTIONS = 10
+_QS_ZOOMS = 2
 # QS table nodes below the hand-over (m/s); np.interp between them.
 _QS_SPEEDS = np.arange(0.0, 4.0, 0.125)
 # Harmonics kept of a stroke's thrust waveform (FinEnvelope.harmonics): Garrick's has the
@@ -158,25 +177,12 @@ def _qs_solve(fin, rho, u, f, h0, am, kappa):
     return solve_stroke(fin, rho, u, f, h0, am, kappa, cd0, scan=8, iterations=16)
 
 
-def _qs_best(fin, rho, u, kappa, shapes=None):
-    """Best QS stroke at each speed ``u`` (1-D) within the limits: a dict of arrays (n,).
-
-    ``shapes`` (f, alpha_m): 1-D arrays of candidate shapes (default: the search grid). For
-    each the drive loads grow with the heave, so the largest feasible h0 <= stroke_ratio c
-    (bisection) is that shape's best; the best shape is the one of most thrust. Keys: ``f``,
-    ``h0_cmd``, ``alpha_m``, ``thrust`` (0 where none is feasible).
-    """
-    uu = np.asarray(u, float)[:, None, None]
-    if np.ndim(kappa):  # one kappa per speed (the calibration scans kappa at one speed)
-        kappa = np.reshape(np.asarray(kappa, float), (-1, 1, 1, 1))
-    if shapes is None:
-        shapes = np.meshgrid(fin.f_max * _QS_F, fin.alpha_max * _QS_A, indexing="ij")
-    f, am = (
-        np.broadcast_to(np.reshape(x, (1, -1, 1)), (uu.shape[0], np.size(x), 1)) for x in shapes
-    )
+def _qs_largest_heave(fin, rho, uu, f, am, kappa):
+    """For shapes (f, alpha_m), arrays (n, S, 1) at speeds ``uu`` (n, 1, 1): the largest heave
+    <= stroke_ratio c inside the limits (the drive loads grow with the heave: bisection) and
+    its thrust (0 where none is feasible), arrays (n, S)."""
     h_max = fin.stroke_ratio * fin.chord
-    r = _qs_solve(fin, rho, uu, f, h_max, am, kappa)
-    full = _qs_feasible(fin, r)
+    full = _qs_feasible(fin, _qs_solve(fin, rho, uu, f, h_max, am, kappa))
     lo, hi = np.where(full, h_max, 0.0), np.full(f.shape, h_max)
     for _ in range(_QS_BISECTIONS):
         mid = 0.5 * (lo + hi)
@@ -184,14 +190,49 @@ def _qs_best(fin, rho, u, kappa, shapes=None):
         lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
     h0 = np.where(full, h_max, lo)
     r = _qs_solve(fin, rho, uu, f, h0, am, kappa)
-    t = np.where(_qs_feasible(fin, r), r["thrust"], 0.0).reshape(uu.shape[0], -1)
-    i = np.argmax(t, axis=1)
-    n = np.arange(uu.shape[0])
-    pick = {
-        k: x.reshape(uu.shape[0], -1)[n, i] for k, x in (("f", f), ("h0_cmd", h0), ("alpha_m", am))
-    }
-    pick["thrust"] = t[n, i]
-    return pick
+    thrust = np.where(_qs_feasible(fin, r), r["thrust"], 0.0)
+    return h0.reshape(uu.shape[0], -1), thrust.reshape(uu.shape[0], -1)
+
+
+def _qs_best(fin, rho, u, kappa, shapes=None):
+    """Best QS stroke at each speed ``u`` (1-D) within the limits: a dict of arrays (n,).
+
+    ``shapes`` (f, alpha_m): 1-D arrays of candidate shapes, the same at every speed (default:
+    the search grid, then _QS_ZOOMS rounds of a 5 x 5 grid around each speed's best, each half the
+    span of the one before, as the Garrick search refines). For each shape the largest heave
+    inside the limits is its best; the best shape is the one of most thrust. Keys: ``f``,
+    ``h0_cmd``, ``alpha_m``, ``thrust`` (0 where none is feasible).
+    """
+    uu = np.asarray(u, float)[:, None, None]
+    n = uu.shape[0]
+    if np.ndim(kappa):  # one kappa per speed (the calibration scans kappa at one speed)
+        kappa = np.reshape(np.asarray(kappa, float), (-1, 1, 1, 1))
+    zoom = shapes is None
+    if zoom:
+        grid = np.meshgrid(fin.f_max * _QS_F, fin.alpha_max * _QS_A, indexing="ij")
+        shapes = [x.ravel() for x in grid]
+    f, am = (np.broadcast_to(np.ravel(x)[None, :, None], (n, np.size(x), 1)) for x in shapes)
+    best = None
+    steps = (fin.f_max * (_QS_F[1] - _QS_F[0]), fin.alpha_max * (_QS_A[1] - _QS_A[0]))
+    for round_ in range(1 + (_QS_ZOOMS if zoom else 0)):
+        h0, thrust = _qs_largest_heave(fin, rho, uu, f, am, kappa)
+        i = np.argmax(thrust, axis=1)
+        k = np.arange(n)
+        pick = {"f": f[k, i, 0], "h0_cmd": h0[k, i], "alpha_m": am[k, i, 0], "thrust": thrust[k, i]}
+        if best is None:
+            best = pick
+        else:  # the zoom grid holds the previous best, so this never loses thrust
+            better = pick["thrust"] > best["thrust"]
+            best = {key: np.where(better, pick[key], best[key]) for key in best}
+        if round_ == _QS_ZOOMS or not zoom:
+            break
+        span = [s_ / 2.0**round_ for s_ in steps]
+        offsets = np.linspace(-1.0, 1.0, 5)
+        ff = np.clip(best["f"][:, None] + span[0] * offsets, 0.02 * fin.f_max, fin.f_max)
+        aa = np.clip(best["alpha_m"][:, None] + span[1] * offsets, 1e-3, fin.alpha_max)
+        f = np.repeat(ff, 5, axis=1)[..., None]
+        am = np.tile(aa, (1, 5))[..., None]
+    return best
 
 
 # Candidate lift-slope factors kappa for the calibration at U_h: from the lift deficiency of
@@ -305,9 +346,8 @@ def compute_envelope(fin, rho: float) -> FinEnvelope:
 def garrick_harmonics(fin, rho, u, f, h0, pitch, phi):
     """Thrust waveform coefficients (..., N_HARMONICS) of Garrick's harmonic stroke.
 
-    With x(t) = Re(X e^{iwt}), x y = Re(X conj(Y)) / 2 + Re(X Y e^{2iwt}) / 2: Garrick's
-    instantaneous thrust s_p [pi rho b sigma(t)^2 - alpha(t) L(t)] has a mean (c_0, his T_bar)
-    and a second harmonic c_2 only.
+    Garrick's instantaneous thrust s_p [pi rho b sigma(t)^2 - alpha(t) L(t)] of a harmonic
+    stroke has a mean (c_0, his T_bar) and a second harmonic c_2 only.
     """
     w = 2.0 * math.pi * f
     c = theodorsen(w * fin.semichord / u)
@@ -317,8 +357,9 @@ def garrick_harmonics(fin, rho, u, f, h0, pitch, phi):
     out = np.zeros(np.shape(g["thrust"]) + (N_HARMONICS,), complex)
     out[..., 0] = g["thrust"]
     c2 = fin.span * math.pi * rho * fin.semichord * sigma**2 / 2.0 - al * g["lift"] / 2.0
-    # The phasors are of h = Re(h0 e^{iwt}) = h0 cos(wt); in the table's time origin
-    # (h = h0 sin(wt), a quarter period later) harmonic n turns by e^{-i n pi / 2}: -1 for n = 2.
+    # The phasors are of x(t) = Im(x_hat e^{iwt}) (bauv_env.fins: h = h0 sin(wt)), and
+    # Im(X e) Im(Y e) = Re(X conj(Y)) / 2 - Re(X Y e^{2iwt}) / 2: the second harmonic's
+    # coefficient in T(t) = Re sum_n c_n e^{inwt} is -c2.
     out[..., 2] = -c2
     return out
 
@@ -354,7 +395,7 @@ def garrick_records(fin, rho, speeds, shapes=None):
         "pitch": h0 * ratio,
         "phase": phi,
         "alpha_m": np.full_like(speeds, np.nan),
-        "aoa": np.abs(g["downwash"]) / speeds,
+        "aoa": pivot_angle(speeds, f, h0, h0 * ratio, phi),
         "drive_force": np.abs(g["drive_force"]),
         "drive_moment": np.abs(g["drive_torque"]),
         "power": g["power"],

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from .elementwise import SCALAR, interp_scalar
-from .fin_kinematics import _qs_best, _qs_solve, shape_capability, shape_loads
+from .fin_kinematics import _qs_best, _qs_solve, pivot_angle, shape_capability, shape_loads
 from .fin_quasi_steady import stroke_record
 from .validation import real, real_array
 
@@ -45,32 +45,37 @@ def fin_stroke(fin, rho: float, env, force: float, speed: float) -> dict:
     """The stroke of one fin (params ``fin``, envelope ``env``) making mean ``force`` N at
     inflow ``speed`` >= 0 m/s (see the module docstring); a dict of floats."""
     # The regime is the speed's (a table node of the other regime may be nearer just below
-    # the hand-over); the shape is that of the nearest node of the regime.
+    # the hand-over); the shape is the better, at this speed, of the regime's two nodes that
+    # bracket it (the table interpolates between them).
     quasi_steady = speed < env.handover
     nodes = np.flatnonzero(env.quasi_steady == quasi_steady)
-    i = int(nodes[np.argmin(np.abs(env.speed[nodes] - speed))])
+    j = int(np.clip(np.searchsorted(env.speed[nodes], speed), 1, nodes.size - 1))
+    pair = nodes[[j - 1, j]]
+    i = int(pair[np.argmin(np.abs(env.speed[pair] - speed))])
     out = {"regime": "quasi-steady" if quasi_steady else "garrick"}
     if force <= 0.0:
         return out | _zero_stroke(env, i)
     if not quasi_steady:
-        f, phi = float(env.frequency[i]), float(env.phase[i])
-        ratio = float(env.pitch[i] / env.heave[i])
-        h_full, t_full, _, _ = shape_capability(fin, rho, speed, f, ratio, phi)
-        h0 = float(h_full) * math.sqrt(min(force / float(t_full), 1.0))
+        ratios = env.pitch[pair] / env.heave[pair]
+        caps = shape_capability(fin, rho, speed, env.frequency[pair], ratios, env.phase[pair])
+        k = int(np.argmax(caps[1]))
+        f, phi, ratio = float(env.frequency[pair[k]]), float(env.phase[pair[k]]), float(ratios[k])
+        h_full, t_full = float(caps[0][k]), float(caps[1][k])
+        h0 = h_full * math.sqrt(min(force / t_full, 1.0))
         g = shape_loads(fin, rho, speed, f, h0, h0 * ratio, phi)
         return out | {
             "frequency": f,
             "heave": h0,
             "pitch": h0 * ratio,
             "phase": phi,
-            "aoa": float(abs(g["downwash"]) / speed),
+            "aoa": float(pivot_angle(speed, f, h0, h0 * ratio, phi)),
             "drive_force": float(abs(g["drive_force"])),
             "drive_moment": float(abs(g["drive_torque"])),
             "power": float(g["power"]),
             "thrust": float(g["thrust"]),
         }
-    f, am = float(env.frequency[i]), float(env.alpha_m[i])
-    h_full = float(_qs_best(fin, rho, [speed], env.kappa, shapes=([f], [am]))["h0_cmd"][0])
+    best = _qs_best(fin, rho, [speed], env.kappa, shapes=(env.frequency[pair], env.alpha_m[pair]))
+    f, am, h_full = (float(best[key][0]) for key in ("f", "alpha_m", "h0_cmd"))
 
     def solve(scale):
         return _qs_solve(fin, rho, speed, scale * f, h_full, am, env.kappa)
@@ -147,9 +152,12 @@ def operating_point(act, command, inflow_speed) -> dict:
         "heave_port": (act.dorsal, act.dorsal_envelope, heave, heave, _side(fz)),
         "heave_starboard": (act.dorsal, act.dorsal_envelope, heave, heave, _side(fz)),
     }
-    out = {}
+    out, strokes = {}, {}  # the two fins of a pair fly the same stroke: solved once
     for name, (fin, env, stroke_force, delivered, direction) in per_fin.items():
-        rec = fin_stroke(fin, act.rho, env, stroke_force, speed)
+        key = (id(env), stroke_force)
+        if key not in strokes:
+            strokes[key] = fin_stroke(fin, act.rho, env, stroke_force, speed)
+        rec = dict(strokes[key])
         rec.update(
             pivot=float(fin.pivot),
             semichord=float(fin.semichord),

@@ -11,7 +11,7 @@ signs and LTI model are in :mod:`bauv_env.foil`; the time-resolved loads in
   force and torque by inverse dynamics, the mean power, efficiency, C_X, C_P, Strouhal number.
 * :func:`pure_heave_gain`, :func:`pure_heave_thrust`, :func:`heave_amplitude_for_thrust` --
   the closed form for pure heave, T = pi rho b s_p omega^2 h0^2 |C(k)|^2, vectorised (the
-  actuators size their strokes with it).
+  linear fins, ``"fins-linear"``, size their strokes with it).
 * :func:`dorsal_stroke`, :func:`pair_mean_force`, :func:`pair_mean_moment` -- the dorsal pair
   (paper eqs. 3-4) and its horizontal copy, the heave pair (docs/model.md §7.2).
 
@@ -39,12 +39,14 @@ do) so that
   dF = F_1 - F_2 = n_fins T_bar at the lever arm ``DorsalFinParams.yaw_lever_arm``, so
   N_f = yaw_lever_arm n_fins T_bar (:func:`pair_mean_moment`).
 
-The two components are treated as independent strokes (their cross terms are neglected), and
-the oscillating lateral lift of the fins (zero mean) is not applied to the hull. The heave pair
-is a copy of the dorsal pair mounted horizontally, making tau_Z = n_fins T_bar the same way.
+In the linear modes (``"fins-linear"``) the two components are treated as independent strokes
+(their cross terms are neglected); the default fins allocate one vectored stroke per fin
+jointly (:func:`bauv_env.fin_actuators.channel_targets`, docs/model.md §7.2). The oscillating
+lateral lift of the fins (zero mean) is not applied to the hull. The heave pair is a copy of
+the dorsal pair mounted horizontally, making tau_Z = n_fins T_bar the same way.
 
-Profile drag (1/2 rho U^2 S C_D0, docs/model.md §7.6) is not subtracted: the hull's calibrated
-drag (docs/model.md §3.4) is a whole-vehicle figure.
+Profile drag (1/2 rho U^2 S C_D0, docs/model.md §7.4) is not added to the hull: the hull's
+calibrated drag (docs/model.md §3.4) is a whole-vehicle figure.
 """
 
 from __future__ import annotations
@@ -409,8 +411,8 @@ def pure_heave_gain(params: FinGeometry, rho, inflow_speed, frequency) -> np.nda
     """Garrick's pure-heave thrust per m^2 of heave amplitude, pi rho b s_p omega^2 |C(k)|^2.
 
     The one implementation of the closed form: :func:`pure_heave_thrust` and
-    :func:`heave_amplitude_for_thrust` scale it, and the fin actuators size their strokes with
-    it (:class:`bauv_env.fin_actuators.FinActuator`).
+    :func:`heave_amplitude_for_thrust` scale it, and the linear fin actuators size their
+    strokes with it (:class:`bauv_env.fin_linear_actuators.LinearFinActuator`).
 
     Parameters
     ----------

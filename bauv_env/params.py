@@ -191,9 +191,9 @@ class CaudalFinParams(_FoilGeometry):
     # to St ~ 0.6; above it Garrick's thrust is not backed by data.
     strouhal_max: float = 0.6
     # Inflow speed below which the capacity is the nonlinear quasi-steady model's
-    # (bauv_env/fin_quasi_steady.py) instead of Garrick's: where the two models' capacities
-    # meet with the thin-airfoil lift slope (docs/model.md §7.7; computed: caudal 36.6 N QS vs
-    # 38.3 N Garrick at 2 m/s). The QS lift-slope factor is calibrated there for continuity.
+    # (bauv_env/fin_quasi_steady.py) instead of Garrick's (docs/model.md §7.7: k ~ 0.8-0.9 and
+    # St ~ 0.4 there, inside Garrick's range; computed: caudal 36.0 N QS with kappa = 1 vs
+    # 45.5 N Garrick at 2 m/s). The QS lift-slope factor kappa is calibrated there for continuity.
     handover_inflow: float = 2.0  # m/s
     # Zero-lift profile drag coefficient of the section, on the planform area: 0.02, the order
     # of the minimum drag of 12-15 %-thick symmetric sections at Re ~ 1e5-5e5 (Sheldahl &

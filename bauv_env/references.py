@@ -79,8 +79,8 @@ class Lemniscate(Reference):
 
     amplitude: float = 5.0  # m, paper §4 ("5 units")
     # rad/s, docs/model.md §5.3: the paper's 1 rad/s is infeasible, and at 0.15 the surge demand
-    # where the path turns back in x (u_r ~ 0) is 1.11x the caudal fin's capacity there; 0.125
-    # keeps every channel within 0.8 of the fins' capacity along the path (0.775; computed,
+    # where the path turns back in x (u_r ~ 0) is 1.12x the caudal fin's capacity there; 0.125
+    # keeps every channel within 0.8 of the fins' capacity along the path (0.78; computed,
     # bauv_env.feasibility.path_feasibility).
     omega: float = 0.125
     name = "lemniscate"
@@ -177,8 +177,8 @@ class Circle(Reference):
 
     amplitude: float = 2.0  # m
     # rad/s, docs/model.md §5.3: at 0.15 the yaw demand, 1.08 N m, exceeds the 1 N m command
-    # range; at 0.14 it is 0.94 N m and the dorsal pair's joint sway-yaw demand 0.71 of its
-    # capacity (computed, bauv_env.feasibility.path_feasibility).
+    # range and the dorsal pair's joint sway-yaw demand is 0.85 of its capacity; at 0.14 they
+    # are 0.94 N m and 0.75 (computed, bauv_env.feasibility.path_feasibility).
     omega: float = 0.14
     name = "circle"
 

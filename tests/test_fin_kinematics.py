@@ -61,9 +61,9 @@ def test_envelope_inside_limits_0_to_3(fin):
     garrick = m & ~env.quasi_steady
     st = 2 * env.frequency[garrick] * env.heave[garrick] / env.speed[garrick]
     assert np.all(st <= fin.strouhal_max * (1 + 1e-9))
-    # No step of more than 6 % between neighbouring table nodes (0.025 / 0.01 m/s apart;
-    # computed 5.7 %, where the QS stroke's path angle alpha_m steps on its grid).
-    assert np.max(np.abs(np.diff(env.thrust[m])) / env.thrust[m][:-1]) < 0.06
+    # No step of more than 5 % between neighbouring table nodes (0.025 / 0.01 m/s apart;
+    # computed 4.9 %, near the hand-over, where the capacity changes fastest)
+    assert np.max(np.abs(np.diff(env.thrust[m])) / env.thrust[m][:-1]) < 0.05
 
 
 @pytest.mark.parametrize("fin", FINS, ids=IDS)
@@ -119,7 +119,8 @@ def test_fins_command_writes_its_files(tmp_path):
 
 # --------------------------------------- the default actuator "fins" (its operating points)
 
-SPEEDS = (0.0, 0.4, 1.1, 1.7, 1.99, 2.0, 2.33, 2.57, 3.0)  # m/s, both regimes and the hand-over
+# m/s: both regimes, the hand-over, and speeds between table nodes (the step interpolates there)
+SPEEDS = (0.0, 0.4, 0.9337, 1.1, 1.7097, 1.99, 2.0, 2.2831, 2.57, 3.0)
 COMMANDS = (
     (1.0, 1.0, 1.0, 1.0),  # every channel at capacity (sway and yaw share the dorsal strokes)
     (0.35, -1.0, 0.4, 0.8),
@@ -191,20 +192,33 @@ def test_operating_points_stay_inside_the_limits_and_deliver_their_kinematics_th
 
 
 def test_operating_point_is_what_the_step_settles_on():
-    act = _fins()
-    for u, c in ((0.6, (0.5, -0.7, 0.2, 0.9)), (2.57, (1.0, 0.3, -1.0, -0.2))):
+    act = _fins(caudal=CaudalFinParams(reverse_thrust_ratio=0.6))
+    for u, c in ((0.6, (0.5, -0.7, 0.2, 0.9)), (2.57, (-1.0, 0.3, -1.0, -0.2))):
         state = act.initial_state()
         for _ in range(200):  # 10 s: 50 lag time constants
             state, tau = act.step(state, np.array(c), u)
-        op_tau = [0.0] * 4
-        # tau only, without the kinematics' cost: the settled targets of the same kernel
-        from bauv_env.fin_actuators import channel_targets
+        op = act.operating_point(c, u)
+        np.testing.assert_allclose(tau[0], op["tau"], rtol=1e-12, atol=1e-12)
+        assert op["caudal"]["force"] == pytest.approx(abs(tau[0][0]), rel=1e-12)
+        if c[0] < 0:  # a reversed stroke delivers reverse_thrust_ratio of its own thrust
+            assert op["caudal"]["force"] == pytest.approx(0.6 * op["caudal"]["thrust"], rel=0.01)
 
-        caps, targets = channel_targets(
-            c, *(float(x) for x in act.fin_capacities(u)), act._cap, act._fins, None, _SCALAR()
-        )
-        op_tau = [cap * a * abs(a) for cap, a in zip(caps, targets, strict=True)]
-        np.testing.assert_allclose(tau[0], op_tau, rtol=1e-12, atol=1e-12)
+
+def test_resolved_ripple_follows_the_scaled_frequency_below_the_handover():
+    from bauv_env.actuators import make_actuator
+
+    act = make_actuator("fins-resolved", dt=0.05, substeps=7)
+    f_full = act.caudal_envelope.frequency[0]  # the full stroke's at rest
+    state, forces = act.initial_state(), []
+    for _ in range(1200):  # 60 s at a quarter of the force: |A| = 0.5, f = f(0) / 2
+        state, tau = act.step(state, np.array([0.25 * 41.0 / 100.0, 0.0, 0.0, 0.0]), 0.0)
+        forces.append(tau[:, 0])
+    x = np.concatenate(forces[200:])
+    spec = np.abs(np.fft.rfft(x - x.mean()))
+    freq = np.fft.rfftfreq(x.size, 0.05 / 7)
+    a = np.sqrt(0.25 * 41.0 / float(act.capacity(0.0)[0]))  # the settled amplitude fraction
+    # Thrust pulses twice per stroke (the 2nd harmonic dominates): 2 f(0) |A|.
+    assert freq[np.argmax(spec)] == pytest.approx(2 * f_full * a, rel=0.02)
 
 
 def _SCALAR():
@@ -310,17 +324,39 @@ def test_resolved_fins_average_to_the_cycle_mean(u):
 # ------------------------------------------------------------------- the shipped tables
 
 
-@pytest.mark.slow  # recomputes both default envelopes: ~30 s
+def test_every_table_node_is_its_own_strokes_thrust():
+    """The shipped tables against the physics code, node by node: each node's stroke,
+    evaluated afresh, makes the node's thrust (and stays inside the limits)."""
+    from bauv_env.fin_kinematics import _qs_best, shape_capability
+
+    for fin in FINS:
+        env = fin_envelope(fin, RHO)
+        g = ~env.quasi_steady
+        ratio = env.pitch[g] / env.heave[g]
+        _, thrust, _, _ = shape_capability(
+            fin, RHO, env.speed[g], env.frequency[g], ratio, env.phase[g]
+        )
+        np.testing.assert_allclose(thrust, env.thrust[g], rtol=1e-12)
+        q = np.flatnonzero(env.quasi_steady)[::4]
+        for i in q:
+            best = _qs_best(fin, RHO, [env.speed[i]], env.kappa,
+                            shapes=([env.frequency[i]], [env.alpha_m[i]]))  # fmt: skip
+            assert best["thrust"][0] == pytest.approx(env.thrust[i], rel=1e-12)
+
+
+@pytest.mark.expensive  # recomputes both default envelopes: ~2 min
 def test_shipped_tables_are_the_computation():
     from bauv_env.fin_kinematics import ARRAYS, compute_envelope
 
     for fin in FINS:
         shipped, computed = fin_envelope(fin, RHO), compute_envelope(fin, RHO)
         assert shipped is not computed
-        for k in (*ARRAYS, "harmonics", "quasi_steady"):
-            np.testing.assert_array_equal(getattr(shipped, k), getattr(computed, k), err_msg=k)
+        for k in (*ARRAYS, "harmonics"):
+            a, b = getattr(shipped, k), getattr(computed, k)
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15, err_msg=k)
+        np.testing.assert_array_equal(shipped.quasi_steady, computed.quasi_steady)
         for k in ("pivot", "semichord", "span", "handover", "kappa", "handover_mismatch"):
-            assert getattr(shipped, k) == getattr(computed, k)
+            assert getattr(shipped, k) == pytest.approx(getattr(computed, k), rel=1e-12)
 
 
 def test_a_fin_not_in_the_file_is_not_taken_from_it():
@@ -347,6 +383,7 @@ def test_default_references_are_within_the_fins_margin():
     for name in ("lemniscate", "helix", "circle", "paper_literal"):
         assert path_feasibility(make_reference(name), act)["worst"] <= 0.8, name
     # Why the figure-eight is flown at 0.125 rad/s: at 0.15 its surge demand where the path
-    # turns back in x exceeds the caudal fin's capacity there.
+    # turns back in x is above the 0.8 margin (computed 1.12; the fins' capacity there is
+    # uncertain by several per cent, docs/model.md §5.3).
     slow = path_feasibility(make_reference("lemniscate", omega=0.15), act)
-    assert slow["ratio"][0] > 1.05 and abs(slow["at_speed"]) < 0.15
+    assert slow["ratio"][0] > 0.8 and abs(slow["at_speed"]) < 0.15
