@@ -305,7 +305,10 @@ class ResolvedFinActuator(FinActuator):
         # one dorsal fin ((A_Y^4 + A_N^4)^(1/4), the magnitude of its vectored stroke), heave.
         a0, a1 = np.abs(s[..., :4]), np.abs(amps)
         fins = [0.5 * (a0[..., 0] + a1[..., 0]), None, 0.5 * (a0[..., 2] + a1[..., 2])]
-        fins[1] = 0.5 * sum((a[..., 1] ** 4 + a[..., 3] ** 4) ** 0.25 for a in (a0, a1))
+        # Products and sqrt only: correctly rounded on numpy scalars and arrays alike (pow is
+        # not), so one vehicle and a batch give the same bits.
+        y0, n0, y1, n1 = (a[..., k] * a[..., k] for a in (a0, a1) for k in (1, 3))
+        fins[1] = 0.5 * (np.sqrt(np.sqrt(y0 * y0 + n0 * n0)) + np.sqrt(np.sqrt(y1 * y1 + n1 * n1)))
         # Channel -> fin group: caudal 0; sway and yaw the dorsal pair 1; heave the pair 2.
         for group, which, channels in ((0, 0, (0,)), (1, 1, (1, 3)), (2, 1, (2,))):
             omega, w = self._wave(which, au)
