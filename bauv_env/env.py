@@ -11,6 +11,8 @@ from .actions import action_components
 from .elementwise import SCALAR
 from .observation import ground_velocity_body
 from .params import CAPACITIES
+from .plant import draw_noise, episode_current, episode_plant, extend_noise
+from .scenario import ScenarioDistribution, scenario_stream
 from .step import Signals, TaskModel, initial_state, make_signals
 from .task import (
     ReferenceTable,
@@ -98,8 +100,13 @@ class BAUVEnv(gym.Env):
     ``amplitude`` (m), ``omega`` (rad/s), ``dt`` (s, default 0.05), ``observe_current``
     (default True), ``render_mode`` ("human", "rgb_array"), ``n_preview``, ``preview_horizon``
     (s), ``random_offset`` (m), ``start`` ("rest", "on_reference"), ``munk``, ``linear``,
-    ``max_error`` (m), and the frozen parameter objects ``hull``, ``caudal``, ``dorsal``,
-    ``current_params``, ``reward``.
+    ``max_error`` (m), the frozen parameter objects ``hull``, ``caudal``, ``dorsal``,
+    ``current_params``, ``reward``, and ``scenario``: what differs from the nominal vehicle and
+    sea (:mod:`bauv_env.scenario`; a ``Scenario``, a ``ScenarioDistribution`` drawn per
+    episode from the reset seed's own scenario stream, or a protocol set's name such as
+    ``"robustness-v1/train"``, :mod:`bauv_env.protocol`). The true plant uses it; the
+    observation holds only what the sensors measure (with the scenario's noise, current error
+    and delay); the reward and the termination are the true state's.
     Overriding ``omega`` or ``dt`` changes the period: use ``bauv_env.make`` (or pass
     ``max_episode_steps``) so truncation stays at one period.
 
@@ -108,7 +115,9 @@ class BAUVEnv(gym.Env):
     Every ``reset`` and ``step``: ``t`` (s), ``position`` (3, NED m), ``reference`` (3),
     ``error`` (3, p_ref - p), ``velocity`` (4, ground velocity in the body frame with yaw
     rate), ``tau`` (4, the force the actuators delivered, mean over the step, N and N m),
-    ``current`` (3, NED m/s), ``command`` (4, the clipped action), ``heading`` (rad).
+    ``current`` (3, NED m/s), ``command`` (4, the clipped action), ``heading`` (rad); all of
+    them true values. With a ``scenario``: ``scenario``, the episode's ``Scenario`` (for
+    scoring; it is not in the observation).
 
     ## Version History
 
@@ -135,6 +144,16 @@ class BAUVEnv(gym.Env):
         self._reach = cfg.n_preview * cfg.preview_steps
         self._renderer = None
         self._state = None
+        if isinstance(cfg.scenario, tuple):
+            raise ValueError(
+                "scenario: a single env takes one Scenario or ScenarioDistribution; a list (one "
+                "per sub-env) is for the vector env"
+            )
+        self.scenario = None  # the episode's Scenario (drawn at reset from a distribution)
+        self._scenario_rng = None
+        self._current_spec = None
+        self._plant = None
+        self._noise_rows = None
 
     # -- episode ------------------------------------------------------------------------------
 
@@ -143,16 +162,24 @@ class BAUVEnv(gym.Env):
         options = dict(options or {})
         check_keywords("reset options", options, ("initial_offset",), error=ValueError)
         cfg = self.config
-        self._current, self._current_end = draw_current(cfg, self.np_random, cfg.horizon_steps)
+        scenario = self._draw_scenario(seed)
+        self._current, self._current_end = draw_current(
+            cfg, self.np_random, cfg.horizon_steps, spec=self._current_spec
+        )
         self._current_rows = self._current.tolist()
         eta, velocity_ground = draw_start(
-            cfg, self.np_random, self.table, options.get("initial_offset")
+            cfg, self.np_random, self.table, options.get("initial_offset"), scenario
         )
         self._k = 0
         self._state = initial_state(eta, velocity_ground, self._current[0])
         self._actuator_state = self.model.initial_actuator_state()
         self._action = [0.0, 0.0, 0.0, 0.0]
         self._tau = (0.0, 0.0, 0.0, 0.0)
+        plant = self._plant = None if scenario is None else episode_plant(cfg, scenario)
+        self._noise_rows = None
+        if plant is not None and plant.sensor is not None:
+            self._noise = draw_noise(self._scenario_rng, len(self._current), scenario)
+            self._noise_rows = self._noise.tolist()
         if self.render_mode is not None:
             if self._renderer is None:
                 self.table.ensure(cfg.horizon_steps)  # the renderer draws the whole path
@@ -163,7 +190,10 @@ class BAUVEnv(gym.Env):
                 )
             self._renderer.reset()
             self._renderer.record(self._k, self._state, self._current[0])
-        components = self.model.observe(self._state, self._action, self._signals(0))
+        signals = self._signals(0)
+        if self._noise_rows is not None:
+            self.model.start_sensor(plant, self._state, signals)
+        components = self.model.observe(self._state, self._action, signals, plant)
         obs = np.array(components, dtype=np.float32)
         info = self._info(components)
         if self.render_mode == "human":
@@ -186,6 +216,7 @@ class BAUVEnv(gym.Env):
             self._action,
             self._current_rows[self._k],  # the current at t_k, held over the step
             self._signals(k),
+            self._plant,
         )
         self._k = k
         self._state, self._actuator_state, self._tau = out.state, out.actuator_state, out.tau
@@ -205,20 +236,49 @@ class BAUVEnv(gym.Env):
     def _signals(self, k) -> Signals:
         tab, steps = self.table, self.config.preview_steps
         positions = tab.position_rows
+        noise = self._noise_rows
         return make_signals(
             positions[k],
             tab.velocity_rows[k],
             tab.acceleration_rows[k],
             [positions[k + j * steps] for j in range(1, self.config.n_preview + 1)],
             self._current_rows[k],
+            None if noise is None else noise[k],
         )
+
+    def _draw_scenario(self, seed):
+        """The episode's scenario (None without one): a distribution draws it from the
+        scenario stream, seeded by ``seed`` (continued across resets without one)."""
+        source = self.config.scenario
+        self._current_spec = None
+        if source is None:
+            self.scenario = None
+            return None
+        if seed is not None or self._scenario_rng is None:
+            seed = self.np_random_seed if seed is None else seed
+            self._scenario_rng = scenario_stream(seed) if seed >= 0 else np.random.default_rng()
+        if isinstance(source, ScenarioDistribution):
+            source = source.sample(self._scenario_rng)
+        if "current" in source.differs:
+            cfg = self.config
+            self._current_spec = episode_current(source, cfg.current, cfg.current_params)
+        self.scenario = source
+        return source
 
     def _extend_current(self, k):
         # Beyond the tabulated horizon (no TimeLimit): continue the realisation, same RNG.
         self._current, self._current_end = extend_current(
-            self.config, self.np_random, self._current, self._current_end, k + 1
+            self.config,
+            self.np_random,
+            self._current,
+            self._current_end,
+            k + 1,
+            spec=self._current_spec,
         )
         self._current_rows = self._current.tolist()
+        if self._noise_rows is not None:
+            self._noise = extend_noise(self._scenario_rng, self._noise, k + 1, self.scenario)
+            self._noise_rows = self._noise.tolist()
 
     def _info(self, components) -> dict:
         s, k = self._state, self._k
@@ -238,13 +298,15 @@ class BAUVEnv(gym.Env):
                 px - x,  # error
                 py - y,
                 pz - z,
-                *ground_velocity_body(self.layout, s, components, current),
+                *ground_velocity_body(
+                    self.layout, s, components if self._noise_rows is None else None, current
+                ),
                 *self._tau,
                 *current,
                 *self._action,
             ]
         )
-        return {
+        info = {
             "t": k * self.config.dt,
             "position": values[0:3],
             "reference": values[3:6],
@@ -255,6 +317,9 @@ class BAUVEnv(gym.Env):
             "command": values[20:24],
             "heading": psi,
         }
+        if self.scenario is not None:
+            info["scenario"] = self.scenario  # for scoring; not in the observation
+        return info
 
     # -- rendering ----------------------------------------------------------------------------
 

@@ -34,7 +34,77 @@ from .elementwise import ARRAY, SCALAR
 from .params import HullParams, mass_matrix
 from .validation import real
 
-__all__ = ["HullModel", "LinearHull"]
+__all__ = ["HullModel", "LinearHull", "hull_coefficients", "make_rhs"]
+
+
+def hull_coefficients(params: HullParams, munk: bool = False, surge_quadratic: bool = True):
+    """The 16 constants of the equations of motion of one hull, as Python floats.
+
+    M is block diagonal: surge, heave, and the sway-yaw 2x2 block (docs/model.md §3.2).
+    Python floats: numpy scalars would turn the whole one-vehicle step into numpy scalar
+    arithmetic, several times slower (with the same bits). :func:`make_rhs` takes them, or
+    the same 16 as arrays of shape (N,), one entry per vehicle (:mod:`bauv_env.plant`).
+    """
+    p = params
+    Mi = np.linalg.inv(mass_matrix(p))
+    coefficients = (
+        Mi[0, 0],
+        Mi[1, 1],
+        Mi[1, 3],
+        Mi[3, 1],
+        Mi[3, 3],
+        Mi[2, 2],
+        p.m,
+        p.m * p.x_g,
+        -p.X_u,
+        -p.X_uu if surge_quadratic else 0.0,
+        -p.Y_v,
+        -p.Z_w,
+        -p.N_r,
+        p.Y_vdot if munk else 0.0,
+        -p.X_udot if munk else 0.0,
+        (p.X_udot - p.Y_vdot) if munk else 0.0,
+    )
+    return tuple(float(c) for c in coefficients)
+
+
+def make_rhs(coefficients, munk: bool):
+    """The equations of motion as one function with its constants bound in a closure.
+
+    ``coefficients`` are :func:`hull_coefficients`' 16 values: floats (one hull) or arrays of
+    shape (N,) (N hulls, one parameter set each; an array's entries may be updated in place).
+    ``rhs(psi, u, v, w, r, X, Y, Z, N, cx, cy, cz, cos, sin)`` returns
+    (x', y', z', psi', u', v', w', r'); positions do not enter. Arguments may be floats
+    (with ``math.cos``/``math.sin``) or equally shaped arrays (with numpy's).
+    """
+    (mi_u, mi_vv, mi_vr, mi_rv, mi_rr, mi_w, m, mxg, du, duu, dv, dw, dr, ca_x, ca_y, ca_n) = (
+        coefficients
+    )
+
+    def rhs(psi, u, v, w, r, X, Y, Z, N, cx, cy, cz, cos, sin):
+        c, sn = cos(psi), sin(psi)
+        mr, mxgr = m * r, mxg * r  # each used twice: (m r) v is m * r * v, the same bits
+        # tau - C_RB(nu_r) nu_r - D(nu_r) nu_r [- C_A(nu_r) nu_r], docs/model.md §3.1
+        fx = X + mr * v + mxgr * r - (du + duu * abs(u)) * u
+        fy = Y - mr * u - dv * v
+        fz = Z - dw * w
+        fn = N - mxgr * u - dr * r
+        if munk:  # a branch, not a zero coefficient: 9 fewer operations per call
+            fx = fx - ca_x * v * r
+            fy = fy - ca_y * u * r
+            fn = fn - ca_n * u * v
+        return (
+            c * u - sn * v + cx,
+            sn * u + c * v + cy,
+            w + cz,
+            r,
+            mi_u * fx,
+            mi_vv * fy + mi_vr * fn,
+            mi_w * fz,
+            mi_rv * fy + mi_rr * fn,
+        )
+
+    return rhs
 
 
 @dataclass(frozen=True)
@@ -57,30 +127,7 @@ class HullModel:
 
     @cached_property
     def _coefficients(self) -> tuple[float, ...]:
-        p = self.params
-        Mi = self.M_inv
-        # M is block diagonal: surge, heave, and the sway-yaw 2x2 block (docs/model.md §3.2).
-        # Python floats: numpy scalars would turn the whole one-vehicle step into numpy
-        # scalar arithmetic, several times slower (with the same bits).
-        coefficients = (
-            Mi[0, 0],
-            Mi[1, 1],
-            Mi[1, 3],
-            Mi[3, 1],
-            Mi[3, 3],
-            Mi[2, 2],
-            p.m,
-            p.m * p.x_g,
-            -p.X_u,
-            -p.X_uu if self.surge_quadratic else 0.0,
-            -p.Y_v,
-            -p.Z_w,
-            -p.N_r,
-            p.Y_vdot if self.munk else 0.0,
-            -p.X_udot if self.munk else 0.0,
-            (p.X_udot - p.Y_vdot) if self.munk else 0.0,
-        )
-        return tuple(float(c) for c in coefficients)
+        return hull_coefficients(self.params, self.munk, self.surge_quadratic)
 
     def __getstate__(self):
         # The cached equations are a closure, which the standard pickle cannot store: drop
@@ -90,42 +137,9 @@ class HullModel:
 
     @cached_property
     def rhs(self):
-        """The equations of motion as one function with its constants bound in a closure.
-
-        ``rhs(psi, u, v, w, r, X, Y, Z, N, cx, cy, cz, cos, sin)`` returns
-        (x', y', z', psi', u', v', w', r'); positions do not enter. Arguments may be floats
-        (with ``math.cos``/``math.sin``) or equally shaped arrays (with numpy's).
-        """
-        (mi_u, mi_vv, mi_vr, mi_rv, mi_rr, mi_w, m, mxg, du, duu, dv, dw, dr, ca_x, ca_y, ca_n) = (
-            self._coefficients
-        )
-
-        munk = self.munk
-
-        def rhs(psi, u, v, w, r, X, Y, Z, N, cx, cy, cz, cos, sin):
-            c, sn = cos(psi), sin(psi)
-            mr, mxgr = m * r, mxg * r  # each used twice: (m r) v is m * r * v, the same bits
-            # tau - C_RB(nu_r) nu_r - D(nu_r) nu_r [- C_A(nu_r) nu_r], docs/model.md §3.1
-            fx = X + mr * v + mxgr * r - (du + duu * abs(u)) * u
-            fy = Y - mr * u - dv * v
-            fz = Z - dw * w
-            fn = N - mxgr * u - dr * r
-            if munk:  # a branch, not a zero coefficient: 9 fewer operations per call
-                fx = fx - ca_x * v * r
-                fy = fy - ca_y * u * r
-                fn = fn - ca_n * u * v
-            return (
-                c * u - sn * v + cx,
-                sn * u + c * v + cy,
-                w + cz,
-                r,
-                mi_u * fx,
-                mi_vv * fy + mi_vr * fn,
-                mi_w * fz,
-                mi_rv * fy + mi_rr * fn,
-            )
-
-        return rhs
+        """The equations of motion as one function with its constants bound in a closure
+        (:func:`make_rhs` of this hull's coefficients)."""
+        return make_rhs(self._coefficients, self.munk)
 
     def derivative(self, s, tau, current, ops=SCALAR):
         """(eta', nu_r') for s = (x, y, z, psi, u, v, w, r), tau = (X, Y, Z, N), current = NED.

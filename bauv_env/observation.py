@@ -186,9 +186,11 @@ def ground_velocity_body(layout: ObservationLayout, state, components, current_n
     ``components`` is :func:`observation_components` of the same state: where the observation
     holds the current in the body frame, R^T v_c is read from it (the same operations, so the
     same bits, without a second cos and sin: on a batch each costs as much as eight products).
+    ``components=None`` (an observation of measured values, :mod:`bauv_env.plant`) computes
+    it from ``state`` and ``current_ned``.
     """
     u, v, w, r = state[4], state[5], state[6], state[7]
-    if layout.has_current:
+    if components is not None and layout.has_current:
         i = layout.slices["current_body"].start
         bx, by, bz = components[i], components[i + 1], components[i + 2]
     else:

@@ -28,8 +28,11 @@ import numpy as np
 
 from .elementwise import ARRAY, SCALAR
 from .observation import observation_components, to_body
+from .plant import fin_forces, measure
 from .reward import tracking_reward
 from .task import TaskConfig
+
+_TWO_PI = 2 * math.pi
 
 __all__ = [
     "Signals",
@@ -45,7 +48,9 @@ class Signals(NamedTuple):
     """The exogenous signals at one control time t_k (3 components each, NED).
 
     ``position``, ``velocity``, ``acceleration``: the reference at t_k; ``preview``: the
-    reference positions at t_k + j T_p, j = 1..n_preview; ``current``: the current at t_k.
+    reference positions at t_k + j T_p, j = 1..n_preview; ``current``: the current at t_k;
+    ``noise``: the measurement errors at t_k (9 components, :mod:`bauv_env.plant`), or None
+    where the episode's sensors are exact.
     """
 
     position: tuple
@@ -53,6 +58,7 @@ class Signals(NamedTuple):
     acceleration: tuple
     preview: list
     current: tuple
+    noise: tuple | None = None
 
 
 class StepResult(NamedTuple):
@@ -72,9 +78,9 @@ class StepResult(NamedTuple):
 _tuple_new = tuple.__new__
 
 
-def make_signals(position, velocity, acceleration, preview, current) -> Signals:
-    """:class:`Signals` from its five fields, at the cost of a plain tuple."""
-    return _tuple_new(Signals, (position, velocity, acceleration, preview, current))
+def make_signals(position, velocity, acceleration, preview, current, noise=None) -> Signals:
+    """:class:`Signals` from its fields, at the cost of a plain tuple."""
+    return _tuple_new(Signals, (position, velocity, acceleration, preview, current, noise))
 
 
 def initial_state(eta, velocity_ground, current_ned) -> list:
@@ -166,12 +172,23 @@ class TaskModel:
         state = self.actuator.initial_state(batch_shape)
         return state.tolist() if self._scalar else state
 
-    def observe(self, state, action, signals: Signals) -> list:
+    def observe(self, state, action, signals: Signals, plant=None) -> list:
         """The observation components of ``state`` at ``signals``' time, ``action`` the last
-        action (in the env's form: 4 floats or an (N, 4) array)."""
-        return self._observe(state, self._components(action), signals)
+        action (in the env's form: 4 floats or an (N, 4) array). With a ``plant`` that has a
+        sensor (:mod:`bauv_env.plant`), what it measured last (:meth:`start_sensor` at a
+        reset, then every :meth:`step`), delayed as it is."""
+        if plant is None or plant.sensor is None:
+            return self._observe(state, self._components(action), signals)
+        measured, current = plant.sensor.read()
+        return self._observe(measured, self._components(action), signals, current)
 
-    def _observe(self, state, action_components, signals: Signals) -> list:
+    def start_sensor(self, plant, state, signals: Signals, columns=None) -> None:
+        """Fill the sensor's past with the first measurement of an episode (the vector env:
+        of the sub-envs ``columns``)."""
+        sensor = plant.sensor
+        sensor.fill(measure(state, signals.current, signals.noise, sensor.mask, self.ops), columns)
+
+    def _observe(self, state, action_components, signals: Signals, current=None) -> list:
         return observation_components(
             self.layout,
             state,
@@ -179,12 +196,14 @@ class TaskModel:
             signals.velocity,
             signals.acceleration,
             signals.preview,
-            signals.current,
+            signals.current if current is None else current,
             action_components,
             ops=self.ops,
         )
 
-    def step(self, state, actuator_state, action, previous_action, current, signals: Signals):
+    def step(
+        self, state, actuator_state, action, previous_action, current, signals: Signals, plant=None
+    ):
         """Advance one control step.
 
         The inputs are trusted (this runs at every env step): ``action`` is the checked and
@@ -193,34 +212,51 @@ class TaskModel:
         ``previous_action`` the one before it (for the reward's smoothness term), each 4 floats
         or an (N, 4) array; ``current`` the current (3 components, NED m/s) at the present time
         t_k, held over the step; ``signals`` the exogenous signals at t_{k+1}, where the step
-        lands (the observation and the reward are taken there).
+        lands (the observation and the reward are taken there); ``plant`` the episode's
+        scenario (:mod:`bauv_env.plant`; None: the nominal task). The reward and the
+        termination are the true state's; the observation is what the sensors measure.
         """
         cfg, ops = self.config, self.ops
         actuator_state, tau_sub, a = self._actuate(self.actuator, actuator_state, action, state[4])
+        hull, linear_hull, sensor = self.hull, self.linear_hull, None
+        if plant is not None:
+            if plant.fins is not None:
+                tau_sub = fin_forces(tau_sub, plant.fins, ops)
+            if plant.hull is not None:
+                hull = plant.hull
+            if plant.linear_hull is not None:
+                linear_hull = plant.linear_hull
+            sensor = plant.sensor
         tau = mean_over_substeps(tau_sub)
-        if self.linear_hull is not None:
-            state = self._linear_step(state, tau, current)
+        if linear_hull is not None:
+            state = self._linear_step(linear_hull, state, tau, current)
         else:
-            state = self.hull.step(state, tau_sub, current, cfg.dt / len(tau_sub), ops=ops)
+            state = hull.step(state, tau_sub, current, cfg.dt / len(tau_sub), ops=ops)
             if not self._scalar:
                 state = np.array(state)
-        components = self._observe(state, a, signals)
+        if sensor is None:
+            components = self._observe(state, a, signals)
+            heading_error = components[3]
+        else:
+            sensor.push(measure(state, signals.current, signals.noise, sensor.mask, ops))
+            measured, measured_current = sensor.read()
+            components = self._observe(measured, a, signals, measured_current)
+            # the true heading error, as observation_components forms it (psi_ref = 0)
+            heading_error = (0.0 - state[3] + math.pi) % _TWO_PI - math.pi
         px, py, pz = signals.position
         ex, ey, ez = px - state[0], py - state[1], pz - state[2]
         distance = ops.sqrt(ex * ex + ey * ey + ez * ez)
         reward = tracking_reward(
-            distance, components[3], a, self._components(previous_action), cfg.reward, ops=ops
+            distance, heading_error, a, self._components(previous_action), cfg.reward, ops=ops
         )
         reward, terminated = self._outcome(state, distance, reward, cfg.max_error)
         return _tuple_new(StepResult, (state, actuator_state, tau, components, reward, terminated))
 
-    def _linear_step(self, state, tau, current):
+    def _linear_step(self, linear_hull, state, tau, current):
         # The exact ZOH step of the linearised hull, on (..., k) arrays: a matrix product, so
         # one vehicle and a batch can differ in the last bits (the sums run in another order).
         s = np.asarray(state)
-        eta, nu = self.linear_hull.step(
-            s[:4].T, s[4:].T, np.stack(tau, axis=-1), np.asarray(current).T
-        )
+        eta, nu = linear_hull.step(s[:4].T, s[4:].T, np.stack(tau, axis=-1), np.asarray(current).T)
         s = np.concatenate([eta, nu], axis=-1).T
         return s.tolist() if self._scalar else s
 

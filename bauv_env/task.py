@@ -20,8 +20,10 @@ from .currents import check_current_mode, current_series, to_ned
 from .hull import HullModel, LinearHull
 from .observation import ObservationLayout, make_layout
 from .params import CaudalFinParams, CurrentParams, DorsalFinParams, HullParams, SimParams
+from .plant import check_scenario_source
 from .references import Reference, make_reference
 from .reward import RewardWeights
+from .scenario import as_scenario_source, scenario_groups
 from .validation import boolean, check_keywords, choice, describe, integer, real, real_array
 
 __all__ = [
@@ -99,6 +101,8 @@ class TaskConfig:
     dorsal: DorsalFinParams = field(default_factory=DorsalFinParams)
     current_params: CurrentParams = field(default_factory=CurrentParams)
     reward: RewardWeights = field(default_factory=RewardWeights)
+    # None, a Scenario, a ScenarioDistribution, or (vector env) one per sub-env (a tuple)
+    scenario: object = None
 
     @property
     def layout(self) -> ObservationLayout:
@@ -180,12 +184,15 @@ def make_config(
     current_params: CurrentParams | None = None,
     reward: RewardWeights | None = None,
     reference_kwargs: dict | None = None,
+    scenario=None,
 ) -> TaskConfig:
     """Validate the env's keyword arguments and build a :class:`TaskConfig`.
 
     ``trajectory`` is a reference name (``bauv_env.references.REFERENCES``) or a callable
     t -> (position, velocity, acceleration); ``amplitude`` and ``omega`` override the
-    reference's defaults; ``preview_horizon`` is the time between preview points, in s.
+    reference's defaults; ``preview_horizon`` is the time between preview points, in s;
+    ``scenario`` what differs from the nominal vehicle and sea
+    (:func:`bauv_env.scenario.as_scenario_source`).
     """
     choice("actuator", actuator, ACTUATOR_MODES)
     check_current_mode(current)
@@ -249,6 +256,10 @@ def make_config(
             )
     reference = make_reference(trajectory, **ref_kwargs)
     _check_episode_steps(reference, dt, ref_kwargs)
+    scenario = as_scenario_source(scenario)
+    check_scenario_source(
+        scenario, current, current_params or CurrentParams(), hull or HullParams()
+    )
     return TaskConfig(
         reference=reference,
         actuator=actuator,
@@ -267,6 +278,7 @@ def make_config(
         dorsal=dorsal,
         current_params=current_params or CurrentParams(),
         reward=reward or RewardWeights(),
+        scenario=scenario,
     )
 
 
@@ -330,13 +342,15 @@ def check_vector_size(config: TaskConfig, num_envs: int, max_episode_steps: int)
             f"max_episode_steps must be <= {MAX_EPISODE_STEPS} (every step of an episode is "
             f"tabulated), got {max_episode_steps!r}"
         )
-    nbytes = num_envs * (max_episode_steps + config.reach + 1) * 3 * 8
+    # 3 current components per step, and 9 measurement errors where the sensors may err
+    components = 3 + (9 if "sensing" in scenario_groups(config.scenario) else 0)
+    nbytes = num_envs * (max_episode_steps + config.reach + 1) * components * 8
     if nbytes > MAX_VECTOR_TABLE_BYTES:
         raise ValueError(
             f"num_envs = {num_envs} with max_episode_steps = {max_episode_steps} (and a preview "
             f"reach of {config.reach} steps) needs {nbytes / 1e9:.3g} GB for the sub-envs' "
-            f"current tables; at most {MAX_VECTOR_TABLE_BYTES / 2**30:g} GiB: use fewer envs "
-            "or shorter episodes"
+            f"current and sensor-noise tables; at most {MAX_VECTOR_TABLE_BYTES / 2**30:g} GiB: "
+            "use fewer envs or shorter episodes"
         )
 
 
@@ -391,20 +405,28 @@ class ReferenceTable:
         self.size = len(self.position)
 
 
-def draw_current(config: TaskConfig, rng: np.random.Generator, n_steps: int, start=None):
+def draw_current(
+    config: TaskConfig, rng: np.random.Generator, n_steps: int, start=None, spec=None, k0: int = 0
+):
     """The episode's current over t_k, k = 0..n_steps: (NED (n_steps + 1, 3) m/s, end).
 
     Drawn from ``rng`` (its first draw at a reset). ``end`` = (V_c, beta_c) of the last sample;
     passing it back as ``start`` continues the same realisation (row 0 is then that sample),
-    for an episode that runs past the tabulated horizon.
+    for an episode that runs past the tabulated horizon. ``spec`` = (mode, CurrentParams, turn
+    rate rad/s) of a scenario (:func:`bauv_env.scenario.episode_current`; None: the
+    config's); a turn adds rate x t_k to the direction, row 0 at step ``k0``.
     """
-    speed, direction = current_series(
-        config.current, config.current_params, config.dt, n_steps, rng, start=start
-    )
-    return to_ned(speed, direction), (float(speed[-1]), float(direction[-1]))
+    mode, params, turn = (config.current, config.current_params, 0.0) if spec is None else spec
+    speed, direction = current_series(mode, params, config.dt, n_steps, rng, start=start)
+    end = (float(speed[-1]), float(direction[-1]))
+    if turn != 0.0:
+        direction = direction + turn * (config.dt * np.arange(k0, k0 + n_steps + 1))
+    return to_ned(speed, direction), end
 
 
-def extend_current(config: TaskConfig, rng: np.random.Generator, current, end, n_rows: int):
+def extend_current(
+    config: TaskConfig, rng: np.random.Generator, current, end, n_rows: int, spec=None
+):
     """Continue ``current`` (rows, 3), whose last sample is ``end``, to at least ``n_rows``
     rows, doubling its length each time. Returns (current, end).
 
@@ -412,20 +434,23 @@ def extend_current(config: TaskConfig, rng: np.random.Generator, current, end, n
     its episodes are longer than the single env's: both draw the same numbers.
     """
     while len(current) < n_rows:
-        more, end = draw_current(config, rng, len(current), start=end)
+        k0 = len(current) - 1
+        more, end = draw_current(config, rng, len(current), start=end, spec=spec, k0=k0)
         current = np.concatenate([current, more[1:]])
     return current, end
 
 
 def draw_start(
-    config: TaskConfig, rng: np.random.Generator, table: ReferenceTable, offset=None
+    config: TaskConfig, rng: np.random.Generator, table: ReferenceTable, offset=None, scenario=None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Initial (eta, nu_r) after the current is drawn (second draw, only if random).
 
     ``rest``: at rest at the origin, as in the paper (at rest relative to the ground, so
     nu_r = -nu_c at t = 0); ``on_reference``: on the reference point with its velocity.
     ``offset`` (4,) [x, y, z, psi] is added; else ``config.random_offset`` > 0 draws x, y, z
-    uniformly in [-random_offset, random_offset] m.
+    uniformly in [-random_offset, random_offset] m. A ``scenario``'s start fields are added
+    last: its offset to eta, its initial velocity (body axes at the start heading) to the
+    ground velocity.
     """
     eta = np.zeros(4)
     velocity_ground = np.zeros(3)
@@ -436,6 +461,12 @@ def draw_start(
         eta = eta + initial_offsets(offset)
     elif config.random_offset > 0:
         eta[:3] += rng.uniform(-config.random_offset, config.random_offset, 3)
+    if scenario is not None and "start" in scenario.differs:
+        s = scenario
+        eta = eta + np.array([s.start_x, s.start_y, s.start_z, s.start_heading])
+        c, sn = math.cos(eta[3]), math.sin(eta[3])
+        u, v, w = s.start_u, s.start_v, s.start_w
+        velocity_ground = velocity_ground + np.array([c * u - sn * v, sn * u + c * v, w])
     return eta, velocity_ground
 
 

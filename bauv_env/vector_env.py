@@ -23,6 +23,14 @@ from .actions import check_action
 from .elementwise import ARRAY
 from .observation import ground_velocity_body
 from .params import CAPACITIES
+from .plant import NOISE_COMPONENTS, BatchPlant, draw_noise, episode_current, extend_noise
+from .scenario import (
+    Scenario,
+    ScenarioDistribution,
+    max_sensing_delay,
+    scenario_groups,
+    scenario_stream,
+)
 from .step import Signals, TaskModel, initial_state, make_signals
 from .task import (
     ReferenceTable,
@@ -38,12 +46,16 @@ from .validation import check_keywords, integer
 
 __all__ = ["BAUVVectorEnv"]
 
+_NOMINAL = Scenario()
+
 
 class BAUVVectorEnv(VectorEnv):
     """N BAUV tracking tasks in lock-step; keyword arguments as :class:`bauv_env.env.BAUVEnv`.
 
     ``max_episode_steps`` (given by ``gym.make_vec`` from the registry) truncates each
     sub-env; ``info`` holds the same keys as the single env, batched along axis 0.
+    ``scenario`` is one for every sub-env (a distribution: each draws its own from its own
+    seed) or a list of one per sub-env; ``scenarios`` holds each sub-env's present one.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -103,6 +115,30 @@ class BAUVVectorEnv(VectorEnv):
         self._actuator_state = self.model.initial_actuator_state((n,))
         self._needs_reset = np.zeros(n, dtype=bool)
         self._started = False
+        self._init_scenarios(cfg.scenario)
+
+    def _init_scenarios(self, source):
+        n, cfg = self.num_envs, self.config
+        if isinstance(source, tuple):
+            if len(source) != n:
+                raise ValueError(
+                    f"scenario: a list of {len(source)} scenarios for num_envs = {n}; give one "
+                    "per sub-env, or one for all"
+                )
+            self._sources = source
+        else:
+            self._sources = (source,) * n
+        self._with_scenario = any(s is not None for s in self._sources)
+        self.scenarios = [None] * n
+        self._scenario_rngs = [np.random.default_rng() for _ in range(n)]
+        self._current_specs = [None] * n
+        groups = scenario_groups(source) & {"hull", "fins", "sensing"}
+        self._plant = None
+        if groups:
+            self._plant = BatchPlant(cfg, self.model, n, groups, max_sensing_delay(source))
+        self._noise_t = None
+        if "sensing" in groups:
+            self._noise_t = np.zeros((NOISE_COMPONENTS, n * (self._horizon + 1)))
 
     def reset(self, *, seed=None, options=None):
         n = self.num_envs
@@ -135,35 +171,68 @@ class BAUVVectorEnv(VectorEnv):
             self._needs_reset[mask] = False
         self._started = True
         signals = self._gather(self._k)
-        components = self.model.observe(self._x, self._action, signals)
+        if self._noise_t is not None:
+            self.model.start_sensor(
+                self._plant, self._x, signals, slice(None) if mask is None else mask
+            )
+        components = self.model.observe(self._x, self._action, signals, self._plant)
         return self._pack(components), self._info(signals, components)
 
     def _reset_one(self, i, seed, offset):
         if seed is not None:
             self._rngs[i] = seeding.np_random(seed)[0]
+            if self._with_scenario:
+                self._scenario_rngs[i] = scenario_stream(seed)
         rng = self._rngs[i]
+        scenario = self._draw_scenario(i)
+        spec = self._current_specs[i]
         # As a single env draws it (its horizon, then the start), continued over this env's
         # own horizon as a single env continues it when it runs on past one period.
         cfg = self.config
-        current, end = draw_current(cfg, rng, cfg.horizon_steps)
-        eta, velocity_ground = draw_start(cfg, rng, self.table, offset)
-        current, _ = extend_current(cfg, rng, current, end, self._horizon + 1)
+        current, end = draw_current(cfg, rng, cfg.horizon_steps, spec=spec)
+        eta, velocity_ground = draw_start(cfg, rng, self.table, offset, scenario)
+        current, _ = extend_current(cfg, rng, current, end, self._horizon + 1, spec=spec)
         current = current[: self._horizon + 1]
         start = self._current_base[i]
         self._current_t[:, start : start + self._horizon + 1] = current.T
+        if self._plant is not None:
+            self._plant.set(i, scenario or _NOMINAL)
+        if self._noise_t is not None:
+            rows = self._horizon + 1
+            if scenario is not None and "sensing" in scenario.differs:
+                srng = self._scenario_rngs[i]
+                noise = draw_noise(srng, cfg.horizon_steps + 1, scenario)
+                noise = extend_noise(srng, noise, rows, scenario)[:rows]
+                self._noise_t[:, start : start + rows] = noise.T
+            else:
+                self._noise_t[:, start : start + rows] = 0.0
         self._x[:, i] = initial_state(eta, velocity_ground, current[0])
         self._k[i] = 0
         self._action[i] = 0.0
         self._tau[i] = 0.0
         self._actuator_state[i] = self.model.actuator.initial_state()
 
+    def _draw_scenario(self, i):
+        """Sub-env i's scenario for its new episode (drawn from its scenario stream)."""
+        source = self._sources[i]
+        self._current_specs[i] = None
+        if isinstance(source, ScenarioDistribution):
+            source = source.sample(self._scenario_rngs[i])
+        if source is not None and "current" in source.differs:
+            cfg = self.config
+            self._current_specs[i] = episode_current(source, cfg.current, cfg.current_params)
+        self.scenarios[i] = source
+        return source
+
     def _gather(self, k) -> Signals:
         """The exogenous signals at each sub-env's step k (components of shape (N,)), kept in
         ``_signals`` for the next step's hull, which needs the current at the same k."""
         ref = np.take(self._reference_t, k, axis=1)  # rows as in _reference_t
         preview = [ref[3 * j : 3 * j + 3] for j in range(3, 3 + self.config.n_preview)]
-        current = np.take(self._current_t, self._current_base + k, axis=1)
-        self._signals = make_signals(ref[0:3], ref[3:6], ref[6:9], preview, current)
+        columns = self._current_base + k
+        current = np.take(self._current_t, columns, axis=1)
+        noise = None if self._noise_t is None else np.take(self._noise_t, columns, axis=1)
+        self._signals = make_signals(ref[0:3], ref[3:6], ref[6:9], preview, current, noise)
         return self._signals
 
     def step(self, actions):
@@ -177,7 +246,9 @@ class BAUVVectorEnv(VectorEnv):
         current = self._signals.current  # at the present k (gathered at the end of the last step)
         k = self._k + 1 if not any_resetting else np.where(resetting, self._k, self._k + 1)
         signals = self._gather(k)
-        out = self.model.step(self._x, self._actuator_state, a, self._action, current, signals)
+        out = self.model.step(
+            self._x, self._actuator_state, a, self._action, current, signals, self._plant
+        )
         tau = np.stack(out.tau, axis=1)
         self._k = k
         if any_resetting:
@@ -201,7 +272,9 @@ class BAUVVectorEnv(VectorEnv):
             for i in np.flatnonzero(resetting):
                 self._reset_one(i, None, None)
             signals = self._gather(self._k)
-            components = self.model.observe(self._x, self._action, signals)
+            if self._noise_t is not None:
+                self.model.start_sensor(self._plant, self._x, signals, resetting)
+            components = self.model.observe(self._x, self._action, signals, self._plant)
             reward[resetting] = 0.0
         self._needs_reset = terminated | truncated
         return (
@@ -219,10 +292,13 @@ class BAUVVectorEnv(VectorEnv):
 
     def _info(self, signals: Signals, components):
         x, current = self._x, signals.current
-        velocity = ground_velocity_body(self.layout, list(x), components, current, ops=ARRAY)
+        exact = self._noise_t is None  # else the observation holds measured values
+        velocity = ground_velocity_body(
+            self.layout, list(x), components if exact else None, current, ops=ARRAY
+        )
         position = x[:3].T.copy()
         reference = signals.position.T.copy()
-        return {
+        info = {
             "t": self._k * self.config.dt,
             "position": position,
             "reference": reference,
@@ -233,3 +309,8 @@ class BAUVVectorEnv(VectorEnv):
             "command": self._action.copy(),
             "heading": x[3].copy(),
         }
+        if self._with_scenario:  # for scoring; not in the observation
+            scenarios = np.empty(self.num_envs, dtype=object)
+            scenarios[:] = self.scenarios
+            info["scenario"] = scenarios
+        return info
