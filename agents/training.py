@@ -340,8 +340,11 @@ class _StopOnSignal:
                 file=sys.stderr,
             )
         self.run.stop_requested = True
-        if signum == signal.SIGINT:  # the next Ctrl-C is the usual KeyboardInterrupt
-            signal.signal(signal.SIGINT, self.previous[signal.SIGINT])
+        if signum == signal.SIGINT:  # the next Ctrl-C raises KeyboardInterrupt
+            # Python's own handler, not the one found on entry: a process started in the
+            # background of a non-interactive shell inherits SIGINT ignored, and would then
+            # ignore the second Ctrl-C that the message promises will stop it.
+            signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def __exit__(self, *exc):
         for sig, handler in self.previous.items():
