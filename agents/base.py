@@ -4,6 +4,12 @@ An agent is any object with ``predict(observation, state=None, episode_start=Non
 deterministic=True) -> (action, state)`` and ``reset()``: the same signature as
 stable-baselines3's policies, so ``stable_baselines3.common.evaluation.evaluate_policy`` scores a
 classical agent and :func:`agents.evaluation.rollout` scores a PPO model, through one loop.
+An agent whose class sets ``batched = True`` (every built-in one) promises more: ``predict``
+takes a batch of observations (N, obs_dim), one row per sub-env of a vector env, keeps one
+state per row, restarts the rows ``episode_start`` marks, and gives each row the action, to
+the bit, that it would give that row alone. :func:`agents.evaluation.evaluate` runs such an
+agent on the native vector env (:func:`agents.evaluation.rollout_batch`) and any other one
+episode at a time on the single env, so that an agent of your own needs no batch code.
 Agents are built by name through :mod:`agents.registry`.
 """
 

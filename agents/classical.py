@@ -19,6 +19,13 @@ code change.
 Channels: surge tracks the body-frame x error, sway the y error, heave the z error and yaw the
 heading error (heading is held at psi_ref = 0, docs/model.md §5.1).
 
+Batches: ``predict`` takes one observation or a batch (N, obs_dim), one row per sub-env of the
+native vector env, and keeps one controller state per row (the PID's integrals, derivative
+filters and previous errors, the H-infinity state-space states), restarting a row when SB3's
+``episode_start`` marks it. The laws run on the whole batch in numpy, and each row's action has
+the same bits as an agent fed that row alone (the evaluation relies on it:
+:func:`agents.evaluation.rollout_batch`, tests/test_batched_evaluation.py).
+
 The agents are registered by name in :mod:`agents` (the package's table of built-ins).
 """
 
@@ -47,6 +54,8 @@ __all__ = [
 class ControllerAgent:
     """Observation -> physical tracking errors -> control law -> normalised action."""
 
+    batched = True  # predict takes a batch, one controller state per row (agents.base)
+
     def __init__(self, env, *, nominal: HullParams | None = None):
         base = unwrap(env)
         if nominal is not None and not isinstance(nominal, HullParams):
@@ -61,8 +70,9 @@ class ControllerAgent:
     def force(self, obs: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def reset(self) -> None:
-        pass
+    def reset(self, mask=None) -> None:
+        """Forget the controller state: all of it, or with ``mask`` (one bool per row of a
+        batch of observations) only that of the rows where it is true."""
 
     @property
     def loop_shapes(self) -> dict:
@@ -78,22 +88,34 @@ class ControllerAgent:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         """stable-baselines3's signature; classical agents are deterministic and stateless
-        towards the caller (their controller state lives inside the agent)."""
+        towards the caller (their controller state lives inside the agent).
+
+        ``observation`` is one observation (obs_dim,) or a batch (N, obs_dim), one row per
+        sub-env of a vector env: the agent then keeps N independent controller states, and
+        row i's action has the same bits as a lone agent's on row i's episode (every
+        operation is per row). ``episode_start`` (N bools, as SB3's VecEnvs give) restarts
+        the controller state of the rows where it is true; all true (or a single
+        observation's ``[True]``) restarts everything, and the next batch may have another
+        size.
+        """
         obs = np.asarray(observation, dtype=np.float64)
-        if obs.shape[-1] != self.layout.size:
+        if obs.ndim == 0 or obs.shape[-1] != self.layout.size:
             raise ValueError(
-                f"observation must have {self.layout.size} entries (the env's layout), "
-                f"got shape {obs.shape}"
+                f"observation must have {self.layout.size} entries (the env's layout), or be a "
+                f"batch (N, {self.layout.size}), got shape {obs.shape}"
             )
         if episode_start is not None:
-            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            starts = np.asarray(episode_start, dtype=bool)
+            batch = obs.shape[:-1]
+            if starts.size != max(int(np.prod(batch)), 1):
+                raise ValueError(
+                    f"episode_start must have one entry per observation (batch shape "
+                    f"{batch}), got shape {starts.shape}"
+                )
             if starts.all():
                 self.reset()
             elif starts.any():
-                raise ValueError(
-                    "a classical agent's controller state is shared by the batch: episodes "
-                    "must start together (use one env, or equal-length episodes)"
-                )
+                self.reset(starts.reshape(batch))
         tau = self.force(obs)
         return normalize(tau, self.capacities).astype(np.float32), state
 
@@ -158,8 +180,8 @@ class PIDAgent(ControllerAgent):
         u_min, u_max = _pid_limits(self.capacities)
         self.pid = PID(gains, self.dt, u_min=u_min, u_max=u_max, anti_windup=anti_windup)
 
-    def reset(self):
-        self.pid.reset()
+    def reset(self, mask=None):
+        self.pid.reset(mask)
 
     @cached_property
     def loop_shapes(self) -> dict:
@@ -265,8 +287,8 @@ class HinfAgent(ControllerAgent):
         self.gammas = self.design.gammas
         self.law = self.design.controller(u_min=-self.capacities, u_max=self.capacities)
 
-    def reset(self):
-        self.law.reset()
+    def reset(self, mask=None):
+        self.law.reset(mask)
 
     @cached_property
     def loop_shapes(self) -> dict:

@@ -97,6 +97,14 @@ def _positive(text: str) -> int:
     return integer("value", _int(text), minimum=1)
 
 
+def _batch_size(text: str) -> int:
+    from bauv_env.validation import integer
+
+    from .evaluation import MAX_BATCH_SIZE
+
+    return integer("batch size", _int(text), minimum=1, maximum=MAX_BATCH_SIZE)
+
+
 def _json_object(text: str) -> dict:
     try:
         value = json.loads(text)
@@ -122,6 +130,11 @@ def _out_folder(text: str) -> str:
 def _cmd_evaluate(args) -> int:
     from .experiment import run_evaluate
 
+    batching = {}  # run_evaluate's default batch size unless told
+    if args.one_env:
+        batching["batch_size"] = None
+    elif args.batch_size is not None:
+        batching["batch_size"] = args.batch_size
     _, summary = run_evaluate(
         args.env,
         args.agents,
@@ -131,6 +144,7 @@ def _cmd_evaluate(args) -> int:
         progress=not args.quiet,
         plots=not args.no_plots,
         allow_pickle=args.allow_pickle,
+        **batching,
     )
     print(summary)
     print(f"wrote {Path(args.out) / 'summary.md'}")
@@ -201,6 +215,8 @@ _ALLOW_PICKLE = (
 def build_parser() -> argparse.ArgumentParser:
     import bauv_env
 
+    from .evaluation import DEFAULT_BATCH_SIZE, MAX_BATCH_SIZE
+
     ids = list(bauv_env.ENV_IDS)
     p = argparse.ArgumentParser(prog="train.py", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -231,6 +247,20 @@ def build_parser() -> argparse.ArgumentParser:
         help='a JSON object, e.g. \'{"actuator": "ideal"}\'',
     )
     e.add_argument("--no-plots", action="store_true")
+    batching = e.add_mutually_exclusive_group()
+    batching.add_argument(
+        "--batch-size",
+        type=_flag(_batch_size),
+        default=None,
+        metavar="N",
+        help=f"episodes run at once on the native vector env (default {DEFAULT_BATCH_SIZE}, "
+        f"at most {MAX_BATCH_SIZE}); the records are the same for any N",
+    )
+    batching.add_argument(
+        "--one-env",
+        action="store_true",
+        help="run the episodes one at a time on the single env (the same records, slower)",
+    )
     e.add_argument("--allow-pickle", action="store_true", help=_ALLOW_PICKLE)
     e.add_argument(
         "--quiet",

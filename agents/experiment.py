@@ -10,7 +10,7 @@ from __future__ import annotations
 import bauv_env
 from bauv_env.validation import choice, integer
 
-from .evaluation import evaluate, parse_agent_spec
+from .evaluation import DEFAULT_BATCH_SIZE, MAX_BATCH_SIZE, evaluate, parse_agent_spec
 from .registry import agent_spec
 from .report import check_output_folder, write_evaluation
 from .usage import user_input
@@ -18,15 +18,20 @@ from .usage import user_input
 __all__ = ["run_evaluate", "check_evaluation"]
 
 
-def check_evaluation(env_ids, agents, seeds, out, env_kwargs=None, allow_pickle=False) -> None:
+def check_evaluation(
+    env_ids, agents, seeds, out, env_kwargs=None, allow_pickle=False, batch_size=None
+) -> None:
     """Check an evaluation's arguments before any episode runs (ValueError or TypeError).
 
     Every env id is registered and builds with ``env_kwargs``, every agent is registered (and
     a ``NAME=PATH`` agent's files load: they exist, match their manifest and, without
-    ``allow_pickle``, need no unpickling), every seed is an int >= 0 and ``out`` is a folder
-    that can be written: a wrong input is answered at once, not after the episodes.
+    ``allow_pickle``, need no unpickling), every seed is an int >= 0, ``batch_size`` is None or
+    an int in [1, MAX_BATCH_SIZE] and ``out`` is a folder that can be written: a wrong input
+    is answered at once, not after the episodes.
     """
     with user_input():
+        if batch_size is not None:
+            integer("batch_size", batch_size, minimum=1, maximum=MAX_BATCH_SIZE)
         check_output_folder(out)
         if isinstance(env_ids, str) or not list(env_ids):
             raise ValueError(f"env_ids must be a non-empty list of env ids, got {env_ids!r}")
@@ -57,17 +62,28 @@ def check_evaluation(env_ids, agents, seeds, out, env_kwargs=None, allow_pickle=
 
 
 def run_evaluate(
-    env_ids, agents, seeds, out, *, env_kwargs=None, progress=True, plots=True, allow_pickle=False
+    env_ids,
+    agents,
+    seeds,
+    out,
+    *,
+    env_kwargs=None,
+    progress=True,
+    plots=True,
+    allow_pickle=False,
+    batch_size=DEFAULT_BATCH_SIZE,
 ):
     """Evaluate ``agents`` on ``env_ids`` over ``seeds`` and write the report to ``out``.
 
     The arguments are checked first (:func:`check_evaluation`), before any episode runs.
+    ``batch_size`` episodes run at once on the native vector env, or one at a time on the
+    single env with ``None`` (:func:`agents.evaluation.evaluate`: the same records either way).
     ``allow_pickle`` lets the ``NAME=PATH`` agents load pickled files (the format before, or
     files from elsewhere: unpickling runs any code they hold). Returns (records, summary): one
     record per episode, and the Markdown summary also written to ``out/summary.md`` (beside
     metrics.json, metrics.csv, the plots and manifest.json).
     """
-    check_evaluation(env_ids, agents, seeds, out, env_kwargs, allow_pickle)
+    check_evaluation(env_ids, agents, seeds, out, env_kwargs, allow_pickle, batch_size)
     specs = [parse_agent_spec(a) if isinstance(a, str) else tuple(a) for a in agents]
     if allow_pickle:
         specs = [
@@ -75,7 +91,13 @@ def run_evaluate(
             for name, options in specs
         ]
     records, trajectories = evaluate(
-        specs, env_ids, seeds, env_kwargs=env_kwargs, progress=progress, keep_trajectories=plots
+        specs,
+        env_ids,
+        seeds,
+        env_kwargs=env_kwargs,
+        progress=progress,
+        keep_trajectories=plots,
+        batch_size=batch_size,
     )
     config = {
         "env_ids": list(env_ids),

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from .checkpoints import load_policy
+from .policy_forward import ExactMLP
 
 __all__ = ["PPOAgent", "build_ppo"]
 
@@ -55,11 +56,24 @@ class PPOAgent:
 
     Notes
     -----
+    Deterministic actions have the same bits for an observation alone and in any batch (a
+    vector env's rows), so a batched evaluation reproduces the one-env one: the policy's mean
+    action is evaluated by :class:`agents.policy_forward.ExactMLP` (each layer's output
+    correctly rounded from its exact value; SB3's torch products give a row of a batch other
+    last bits than the row alone). It is SB3's ``predict`` to within a float32 rounding per
+    layer. The weights are read when the agent is built (as the statistics are frozen then).
+    A policy that ExactMLP cannot evaluate (an activation other than tanh or ReLU, a squashed
+    or state-dependent distribution, another features extractor) is evaluated by SB3's
+    ``predict`` one row at a time, which keeps that property at a row's cost each.
+    ``deterministic=False`` samples through SB3's ``predict`` (no such property).
+
     A model trained with ``action_repeat`` = k (saved in its .zip) decided every k control
     steps; the agent does the same: it queries the policy on the first step of an episode
     (``reset()``, or ``episode_start`` true) and every k steps after, and holds the action in
     between. That is a slower controller than one that acts every step, never a faster one.
     """
+
+    batched = True  # predict takes a batch, each row's action as alone (agents.base)
 
     def __init__(
         self,
@@ -79,6 +93,7 @@ class PPOAgent:
         self.action_repeat = int(getattr(model, "action_repeat", 1) or 1)
         self._held = None  # (n, action) held since the last decision, per observation row
         self._age = None  # (n,) control steps since that decision
+        self._mlp = _exact_mlp(model.policy)  # None: SB3's predict, row by row
         if obs_rms is None:
             self._mean = self._std = None
         else:
@@ -147,7 +162,18 @@ class PPOAgent:
         return (held if obs.ndim == 2 else held[0]), state
 
     def _act(self, obs, deterministic):
-        action, _ = self.model.predict(self.normalize(obs), deterministic=deterministic)
+        normalized = self.normalize(obs)
+        if not deterministic:
+            action, _ = self.model.predict(normalized, deterministic=False)
+        elif self._mlp is not None:
+            rows = normalized.reshape(-1, normalized.shape[-1])
+            action = self._mlp(rows).reshape(normalized.shape[:-1] + self.action_space.shape)
+        elif normalized.ndim == 1:
+            action, _ = self.model.predict(normalized, deterministic=True)
+        else:  # each row as it would be alone (see the class notes)
+            action = np.stack(
+                [self.model.predict(row, deterministic=True)[0] for row in normalized]
+            )
         low, high = self.action_space.low, self.action_space.high
         return np.clip(action, low, high).astype(self.action_space.dtype)
 
@@ -160,6 +186,41 @@ class PPOAgent:
             f"PPOAgent(path={self.path!r}, normalised={self._mean is not None}, "
             f"action_repeat={self.action_repeat})"
         )
+
+
+def _exact_mlp(policy) -> ExactMLP | None:
+    """The policy's deterministic action (the mean of its Gaussian) as an :class:`ExactMLP`,
+    or None where the policy is not that: a flattened Box observation through one stack of
+    Linear layers with one activation, then ``action_net``."""
+    import torch
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    names = {torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu"}
+    extractor = getattr(policy, "pi_features_extractor", None)
+    if (
+        not isinstance(getattr(policy, "action_dist", None), DiagGaussianDistribution)
+        or getattr(policy, "squash_output", True)
+        or not isinstance(extractor, FlattenExtractor)
+        or not isinstance(getattr(policy, "action_net", None), torch.nn.Linear)
+        or len(getattr(policy.observation_space, "shape", ())) != 1
+    ):
+        return None
+    modules = list(policy.mlp_extractor.policy_net)  # [Linear, activation] per hidden layer
+    linears = modules[0::2] + [policy.action_net]
+    activations = {names.get(type(m)) for m in modules[1::2]}
+    if (
+        len(modules) % 2
+        or not all(type(m) is torch.nn.Linear and m.bias is not None for m in linears)
+        or None in activations
+        or len(activations) > 1
+    ):
+        return None
+
+    def weights(m):
+        return m.weight.detach().cpu().numpy(), m.bias.detach().cpu().numpy()
+
+    return ExactMLP([weights(m) for m in linears], activations.pop() if activations else "tanh")
 
 
 def _env_obs_size(env) -> int:

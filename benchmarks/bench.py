@@ -1,4 +1,4 @@
-"""`make bench`: the cost of the plant, the actuators, the envs and PPO training.
+"""`make bench`: the cost of the plant, the actuators, the envs, evaluation and PPO training.
 
 Every figure is printed as steps per second and as a ratio to gymnasium's Pendulum-v1 stepped
 in the same process just before (the single envs: alternately with it), since this shared
@@ -6,7 +6,9 @@ machine's speed varies by 2x from minute to minute. Actions are pre-sampled (Box
 costs ~18 us, more than a step). Each figure is the best of ``--repeats`` runs (the single
 envs: of twice as many). One BLAS thread (set by the Makefile; see README). The last lines
 compare the envs with the targets of the envs issue, and bound what a numpy vector env can
-reach here: its equations' ufunc calls times their measured cost.
+reach here: its equations' ufunc calls times their measured cost. Then the evaluation's
+episodes per second, batched and one env at a time (``bench_eval.py``), and PPO training
+(``bench_ppo.py``).
 """
 
 from __future__ import annotations
@@ -210,6 +212,9 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--steps", type=int, default=2000, help="single-env steps per timing")
     p.add_argument("--no-ppo", action="store_true", help="skip the PPO training throughput")
+    p.add_argument(
+        "--no-eval", action="store_true", help="skip the evaluation throughput (bench_eval.py)"
+    )
     p.add_argument("--vector-sizes", type=int, nargs="+", default=[1, 64, 1024, 4096])
     args = p.parse_args(argv)
     n, reps = args.steps, args.repeats
@@ -286,6 +291,12 @@ def main(argv=None):
             f"target: vector env >= 5 M env-steps/s at N=4096: {vector[4096] / 1e6:.2f} M "
             f"({met[vector[4096] >= 5e6]}; the numpy floor above bounds it)"
         )
+    if not args.no_eval:
+        from bench_eval import bench_eval  # benchmarks/bench_eval.py
+        from bench_eval import print_rows as print_eval_rows
+
+        print()
+        print_eval_rows(bench_eval())
     if not args.no_ppo:
         try:
             from bench_ppo import bench_ppo, print_rows  # benchmarks/bench_ppo.py

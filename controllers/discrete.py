@@ -18,6 +18,10 @@ __all__ = ["DiscreteLTIController"]
 class DiscreteLTIController:
     """Discrete state-space controllers for n SISO channels, batched over leading shapes.
 
+    Each row of a batch is a controller of its own: its output has the same bits as that row
+    run alone (measured for the H-infinity designs, tests/test_batched_evaluation.py: numpy's
+    einsum sums each row's state products in the same order whatever the batch).
+
     ``x_{k+1} = A x_k + B e_k + L (u_k - v_k)``, ``v_k = C x_k + D e_k``,
     ``u_k = clip(v_k, u_min, u_max)``, per channel.
 
@@ -100,8 +104,22 @@ class DiscreteLTIController:
         """Number of channels."""
         return self.A.shape[0]
 
-    def reset(self) -> None:
-        """Zero the controller states (the shape is taken from the next error)."""
+    def reset(self, mask=None) -> None:
+        """Zero the controller states (the shape is taken from the next error).
+
+        With ``mask`` (bools of the batch shape, the leading shape of the errors), only the
+        rows where it is true are zeroed: a batch of independent controllers, each restarted
+        when its episode ends.
+        """
+        if mask is not None and self.state is not None:
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != self.state.shape[:-2]:
+                raise ValueError(
+                    f"mask must have the batch shape {self.state.shape[:-2]} of this "
+                    f"controller's state, got shape {mask.shape}"
+                )
+            self.state[mask] = 0.0
+            return
         self.state = None
 
     def update(self, error) -> np.ndarray:

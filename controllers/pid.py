@@ -198,6 +198,8 @@ class PID:
     -----
     The state (integral, filtered derivative, previous error) takes the shape of the first error
     given after construction or :meth:`reset`, ``(..., n)``; later errors must have that shape.
+    Each row of a batch is a loop of its own, with the same bits as that loop run alone (every
+    operation is elementwise); :meth:`reset` with a mask restarts some rows only.
     """
 
     def __init__(
@@ -246,11 +248,29 @@ class PID:
         """Number of channels."""
         return self.gains.n
 
-    def reset(self) -> None:
-        """Forget the integral, the derivative filter and the previous error."""
+    def reset(self, mask=None) -> None:
+        """Forget the integral, the derivative filter and the previous error.
+
+        With ``mask`` (bools of the batch shape, the leading shape of the errors), only the
+        rows where it is true restart, and the next update treats them as the first after a
+        reset (e_{-1} = e_0): a batch of independent loops, each restarted when its episode
+        ends. Without it every row restarts, and the next error may have any batch shape.
+        """
+        if mask is not None and self.integral is not None:
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != self.integral.shape[:-1]:
+                raise ValueError(
+                    f"mask must have the batch shape {self.integral.shape[:-1]} of this PID's "
+                    f"state, got shape {mask.shape}"
+                )
+            self.integral[mask] = 0.0
+            self.derivative[mask] = 0.0
+            self._restart = mask.copy() if self._restart is None else self._restart | mask
+            return
         self.integral = None
         self.derivative = None
         self._e_prev = None
+        self._restart = None  # rows restarted by reset(mask), until the next update
 
     def _check(self, name, value):
         arr = np.asarray(value, dtype=float)
@@ -293,6 +313,9 @@ class PID:
             self.integral = np.zeros_like(e)
             self.derivative = np.zeros_like(e)
             self._e_prev = e.copy()
+        elif self._restart is not None:  # rows restarted by reset(mask): e_{-1} = e_0
+            self._e_prev = np.where(self._restart[..., None], e, self._e_prev)
+            self._restart = None
         g = self.gains
         if error_rate is None:
             de = e - self._e_prev

@@ -297,7 +297,9 @@ def test_loaded_agent_acts_like_the_in_memory_one(small_model):
         np.testing.assert_array_equal(live.normalize(obs), venv.normalize_obs(obs[None])[0])
         if step % 2 == 0:
             expected, _ = model.predict(venv.normalize_obs(obs[None])[0], deterministic=True)
-            np.testing.assert_array_equal(a_live, np.clip(expected, -1, 1))
+            # SB3's action up to float32 roundings: the agent evaluates the policy with
+            # agents.policy_forward.ExactMLP, whose rows do not depend on the batch
+            np.testing.assert_allclose(a_live, np.clip(expected, -1, 1), rtol=0, atol=1e-5)
         else:
             np.testing.assert_array_equal(a_live, previous)
         previous = a_live

@@ -69,7 +69,6 @@ def _parity(actuator, specs, steps, seed, **kwargs):
     return resets
 
 
-
 @pytest.mark.parametrize("actuator", ["fins", "ideal", "fins-resolved"])
 def test_vector_sub_env_i_is_the_single_env_seeded_s_plus_i(actuator):
     """A distribution of every factor (each sub-env draws its own), and a mixed batch (one
