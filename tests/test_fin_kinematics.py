@@ -81,7 +81,7 @@ def test_garrick_regime_thrust_is_garricks(fin):
 def test_continuity_at_the_handover(fin):
     env = fin_envelope(fin, RHO)
     assert env.handover == fin.handover_inflow
-    assert abs(env.handover_mismatch) <= 0.01  # QS capacity at U_h vs Garrick's, computed 0.5 %
+    assert abs(env.handover_mismatch) <= 0.01  # QS vs Garrick at U_h: computed 0.3 %, 0.6 %
     assert 0.3 < env.kappa < 1.5
 
 
