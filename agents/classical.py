@@ -13,8 +13,11 @@ Each agent is an adapter: it decodes the observation by name (``env.layout``), h
 signals (m, rad, m/s, N) to a control law of :mod:`controllers` (which knows nothing of
 gymnasium), and normalises the law's force by the env's capacities, the same normalisation the
 env's actuators undo. The laws are designed on the *nominal* model (``nominal=HullParams()``
-unless given), never on the env's true plant parameters, so model-mismatch studies need no
-code change.
+unless given, the nominal capacities and fin lags), never on the env's true plant parameters,
+and they never see a scenario (``scenario=``, docs/scenarios.md): they read only the
+observation, which carries what the vehicle's sensors measure (noise, bias and delay
+included), not the episode's true hull, fins or current. So model-mismatch studies need no code
+change, and a feedforward agent's "measured current" is the sensed one.
 
 Channels: surge tracks the body-frame x error, sway the y error, heave the z error and yaw the
 heading error (heading is held at psi_ref = 0, docs/model.md §5.1).
