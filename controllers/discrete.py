@@ -12,7 +12,18 @@ import numpy as np
 
 from .models import channel_limits
 
-__all__ = ["DiscreteLTIController"]
+__all__ = ["DiscreteLTIController", "batch_mask"]
+
+
+def batch_mask(mask, batch_shape, what: str) -> np.ndarray:
+    """``mask`` as bools of ``batch_shape`` (the rows of a batch of controllers to restart),
+    else ValueError naming ``what`` holds that batch shape."""
+    mask = np.asarray(mask, dtype=bool)
+    if mask.shape != tuple(batch_shape):
+        raise ValueError(
+            f"mask must have the batch shape {tuple(batch_shape)} of {what}, got shape {mask.shape}"
+        )
+    return mask
 
 
 class DiscreteLTIController:
@@ -112,12 +123,7 @@ class DiscreteLTIController:
         when its episode ends.
         """
         if mask is not None and self.state is not None:
-            mask = np.asarray(mask, dtype=bool)
-            if mask.shape != self.state.shape[:-2]:
-                raise ValueError(
-                    f"mask must have the batch shape {self.state.shape[:-2]} of this "
-                    f"controller's state, got shape {mask.shape}"
-                )
+            mask = batch_mask(mask, self.state.shape[:-2], "this controller's state")
             self.state[mask] = 0.0
             return
         self.state = None

@@ -42,6 +42,7 @@ import numpy as np
 
 from bauv_env.validation import choice, real
 
+from .discrete import batch_mask
 from .models import channel_limits
 
 __all__ = ["PIDGains", "PID", "PAPER_GAINS", "PAPER_DERIVATIVE_FILTER", "ANTI_WINDUP"]
@@ -257,12 +258,7 @@ class PID:
         ends. Without it every row restarts, and the next error may have any batch shape.
         """
         if mask is not None and self.integral is not None:
-            mask = np.asarray(mask, dtype=bool)
-            if mask.shape != self.integral.shape[:-1]:
-                raise ValueError(
-                    f"mask must have the batch shape {self.integral.shape[:-1]} of this PID's "
-                    f"state, got shape {mask.shape}"
-                )
+            mask = batch_mask(mask, self.integral.shape[:-1], "this PID's state")
             self.integral[mask] = 0.0
             self.derivative[mask] = 0.0
             self._restart = mask.copy() if self._restart is None else self._restart | mask

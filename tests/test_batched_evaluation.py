@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import train_small_ppo
 
 import bauv_env
 from agents import make_agent
@@ -68,34 +69,8 @@ def test_classical_agents_batched_equal_one_env(env_id):
 def tiny_ppo(tmp_path_factory):
     """A PPO policy trained here for 512 steps (with observation statistics and an action
     repeat of 2, as training saves them), loaded the way ``ppo=PATH`` loads it."""
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from agents.checkpoints import save_policy
-    from agents.hyperparams import load_hyperparams
-    from agents.train_env import make_train_env
-
-    torch.set_num_threads(1)
-    env_id = "BAUV-Lemniscate-v0"
-    hp = load_hyperparams(
-        env_id, {"n_envs": 2, "action_repeat": 2, "env_mix": [{}, {"current": "gauss-markov"}]}
-    )
-    venv = VecNormalize(make_train_env(env_id, 2, hp))
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=256,
-        batch_size=128,
-        n_epochs=1,
-        seed=3,
-        device="cpu",
-        policy_kwargs={"net_arch": [32, 32]},
-    )
-    model.action_repeat = 2
-    model.learn(512)
     out = tmp_path_factory.mktemp("tiny_ppo")
-    save_policy(out, model, venv, fixed_names=True)
+    train_small_ppo(out, seed=3, net_arch=(32, 32))
     return out
 
 

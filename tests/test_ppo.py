@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import train_small_ppo
 
 import bauv_env
 
@@ -247,33 +248,8 @@ def test_sigterm_leaves_a_resumable_checkpoint(runs, tmp_path):
 @pytest.fixture(scope="module")
 def small_model(tmp_path_factory):
     """A model trained in this process for 512 steps, saved the way train() saves it."""
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from agents.checkpoints import save_policy
-    from agents.hyperparams import load_hyperparams
-    from agents.train_env import make_train_env
-
-    torch.set_num_threads(1)
-    hp = load_hyperparams(
-        ENV_ID, {"n_envs": 2, "action_repeat": 2, "env_mix": [{}, {"current": "gauss-markov"}]}
-    )
-    venv = VecNormalize(make_train_env(ENV_ID, 2, hp))
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=256,
-        batch_size=128,
-        n_epochs=1,
-        seed=1,
-        device="cpu",
-        policy_kwargs={"net_arch": [16, 16]},
-    )
-    model.action_repeat = 2
-    model.learn(512)
     out = tmp_path_factory.mktemp("small")
-    save_policy(out, model, venv, fixed_names=True)  # OUT's layout
+    model, venv = train_small_ppo(out, seed=1, net_arch=(16, 16), env_id=ENV_ID)
     return model, venv, out
 
 
