@@ -305,6 +305,10 @@ def main(argv=None):
         else:
             print()
             print_rows(bench_ppo())
+    from bench_engine import main as bench_engine  # benchmarks/bench_engine.py
+
+    print()
+    bench_engine([])
     return rows
 
 
