@@ -1,42 +1,77 @@
 """The comparison experiment, ``python train.py compare`` (what ``make run`` does).
 
-:func:`compare` trains PPO on BAUV-Lemniscate-v0 with the default budget, then scores the
-registered classical agents (kind ``"classical"`` in :mod:`agents.registry`: pid, hinf,
-ff-disturbance, ff-inverse-dynamics, each agent once: :func:`agents.registry.scored_agents`
-leaves out an alias such as ``feedforward``; the ``zero`` reference is left out too) and the PPO
-policy on the same seeds of four envs, and writes a report: the verdict against the PID on
-ITAE, the ITAE table, the tracking phase's ITAE (from 30 s) and acquisition time tables, the
-evaluation summary and the learning curve against the PID's ITAE.
+:func:`compare` trains one PPO per training seed on BAUV-Lemniscate-v0, then scores the
+registered classical agents (kind ``"classical"`` in :mod:`agents.registry`, each agent once:
+:func:`agents.registry.scored_agents` leaves out an alias such as ``feedforward``) and every
+PPO policy on the same evaluation seeds of four envs, and writes a report with interval
+estimates over training seeds x evaluation seeds (:mod:`agents.statistics`: interquartile
+mean, 95 % stratified bootstrap intervals, probability of improvement; Agarwal et al. 2021).
+
+Every training run and every evaluation is a unit of the experiment engine
+(:mod:`agents.engine`): they run in parallel (``workers``; a local Ray instance by default,
+in-process with ``workers=1``) and are kept in ``OUT/units/`` under a key derived from their
+whole configuration (the hyperparameters included, not the file's name), so that
+``resume=True`` skips what finished and resumes a training run from its last checkpoint.
+
+Output folder::
+
+    OUT/report.md                 the verdicts and tables (IQM [95 % interval], mean, P(improve))
+    OUT/statistics.json           the same numbers, per metric, env id and agent
+    OUT/records.json, .csv        one record per episode (with the PPO's ``train_seed``)
+    OUT/intervals.png             IQM and interval of each agent, per env id
+    OUT/learning_curve.png        every training seed's curve, their IQM and its interval
+    OUT/ppo-seed<k>/              training seed k's policy (a copy: evaluate it as ppo=DIR)
+    OUT/manifest.json             seeds, budget, versions, commit, wall times
+    OUT/units/                    the engine's store
 """
 
 from __future__ import annotations
 
+import csv
 import io
+import json
+import math
+import shutil
 import time
 from pathlib import Path
 
 import numpy as np
 
+from bauv_env.metric_table import METRICS
 from bauv_env.tracking_phase import ACQUISITION_THRESHOLD, TRACK_START
 from bauv_env.validation import integer
 
-from .checkpoints import CHECKPOINT_DIR, MODEL_FILE
-from .experiment import run_evaluate
 from .registry import scored_agents
-from .report import atomic_write_bytes, atomic_write_text, check_output_folder
-from .training import EVAL_SEED_BASE, TrainConfig, train, train_env_seed
+from .report import _json_default, atomic_write_bytes, atomic_write_text, check_output_folder
+from .report import manifest as run_manifest
 from .usage import user_input
 
-__all__ = ["compare", "LEMNISCATE_IDS", "COMPARE_ENV_IDS", "TRAIN_ENV_ID"]
+__all__ = [
+    "compare",
+    "LEMNISCATE_IDS",
+    "COMPARE_ENV_IDS",
+    "TRAIN_ENV_ID",
+    "DEFAULT_TRAIN_SEEDS",
+    "STAT_METRICS",
+]
 
 TRAIN_ENV_ID = "BAUV-Lemniscate-v0"
 LEMNISCATE_IDS = ("BAUV-Lemniscate-v0", "BAUV-LemniscateCurrent-v0")
 COMPARE_ENV_IDS = (*LEMNISCATE_IDS, "BAUV-Helix-v0", "BAUV-HelixCurrent-v0")
+DEFAULT_TRAIN_SEEDS = (0, 1, 2)
+#: The metrics given interval estimates: the whole run's ITAE and the tracking phase's.
+STAT_METRICS = ("itae", "itae_track")
+UNITS_DIR = "units"
+REPORT_FILES = ("report.md", "statistics.json", "records.json", "records.csv", "manifest.json")
+#: Bootstrap resamples of every interval (rliable's default is 50 000; 2 000 keeps a report
+#: of 5 agents x 4 envs x 2 metrics within a minute and moves a 95 % bound by a few % of the
+#: interval's width).
+BOOTSTRAP_REPS = 2000
 
 
 def _itae_table(records, agents, env_ids, key: str = "itae") -> tuple[str, dict]:
-    """Markdown table of ``key``'s mean over seeds, agent by env, and the means. The mean is
-    over the episodes whose value is finite; a cell over fewer than all says ``(k/n)``."""
+    """Markdown table of ``key``'s mean over the episodes, agent by env, and the means. The
+    mean is over the episodes whose value is finite; a cell over fewer than all says (k/n)."""
     values, counts = {}, {}
     for r in records:
         k = (r["agent"], r["env_id"])
@@ -58,48 +93,243 @@ def _itae_table(records, agents, env_ids, key: str = "itae") -> tuple[str, dict]
     return "\n".join(lines), means
 
 
-def _plot_curve(path: Path, curve: list[dict], baselines: dict) -> None:
+# -- scores as (runs, tasks) ---------------------------------------------------------------
+
+
+def score_matrix(records, agent: str, env_id: str, key: str, seeds) -> np.ndarray:
+    """``key`` of ``agent`` on ``env_id`` as (runs, tasks): one row per training seed (one for
+    a classical agent), one column per evaluation seed, in the order of ``seeds``; NaN where a
+    record has no finite value."""
+    rows = {}
+    for r in records:
+        if r["agent"] == agent and r["env_id"] == env_id:
+            v = r.get(key)
+            rows.setdefault(r.get("train_seed"), {})[r["seed"]] = (
+                float(v) if v is not None and math.isfinite(v) else np.nan
+            )
+    return np.array(
+        [[row.get(s, np.nan) for s in seeds] for _, row in sorted(rows.items(), key=_order)]
+    )
+
+
+def _order(item):
+    seed = item[0]
+    return -1 if seed is None else seed
+
+
+def statistics(records, agents, env_ids, seeds, learned="ppo", reps=BOOTSTRAP_REPS) -> dict:
+    """Per metric, env id and agent: the interval estimates over (training seeds x evaluation
+    seeds) (:func:`agents.statistics.interval_estimates`), and the probability that the
+    learned agent improves on each other agent (:func:`~agents.statistics.
+    probability_of_improvement`). A cell with an episode that has no value (the tracking phase
+    of an episode that ended before it) gets no interval: ``{"missing": n}``."""
+    from .statistics import interval_estimates, probability_of_improvement
+
+    out = {}
+    for key in STAT_METRICS:
+        per_metric = {}
+        for env_id in env_ids:
+            matrices = {a: score_matrix(records, a, env_id, key, seeds) for a in agents}
+            cell = {}
+            complete = {}
+            for a, m in matrices.items():
+                missing = int(np.isnan(m).sum()) if m.size else len(seeds)
+                if m.size == 0 or missing:
+                    cell[a] = {"missing": missing, "runs": int(m.shape[0]) if m.size else 0}
+                else:
+                    complete[a] = m
+            est = interval_estimates(complete, reps=reps, seed=0) if complete else {}
+            cell.update(est)
+            if learned in complete:
+                poi = {}
+                for other in complete:
+                    if other == learned:
+                        continue
+                    p, (low, high) = probability_of_improvement(
+                        complete[learned], complete[other], reps=reps, seed=0
+                    )
+                    poi[other] = {"p": p, "interval": (low, high)}
+                cell[f"{learned}_improves_on"] = poi
+            per_metric[env_id] = cell
+        out[key] = per_metric
+    return out
+
+
+def _interval_cell(e: dict) -> str:
+    if "iqm" not in e:
+        return f"— ({e.get('missing', '?')} missing)"
+    lo, hi = e["iqm_interval"]
+    return f"{e['iqm']:.4g} [{lo:.4g}, {hi:.4g}]"
+
+
+def _interval_table(stats_key: dict, agents, env_ids, runs_label) -> str:
+    lines = [
+        "| agent | runs | " + " | ".join(env_ids) + " |",
+        "|---" * (len(env_ids) + 2) + "|",
+    ]
+    for a in agents:
+        runs = {stats_key[e].get(a, {}).get("runs") for e in env_ids} - {None}
+        cells = [_interval_cell(stats_key[e].get(a, {})) for e in env_ids]
+        lines.append(f"| {a} | {runs_label(a, runs)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _mean_table(stats_key: dict, agents, env_ids) -> str:
+    lines = ["| agent | " + " | ".join(env_ids) + " |", "|---" * (len(env_ids) + 1) + "|"]
+    for a in agents:
+        cells = []
+        for e in env_ids:
+            x = stats_key[e].get(a, {})
+            if "mean" in x:
+                lo, hi = x["mean_interval"]
+                cells.append(f"{x['mean']:.4g} [{lo:.4g}, {hi:.4g}]")
+            else:
+                cells.append("—")
+        lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _poi_table(stats_key: dict, others, env_ids, learned="ppo") -> str:
+    lines = [
+        f"| {learned} vs | " + " | ".join(env_ids) + " |",
+        "|---" * (len(env_ids) + 1) + "|",
+    ]
+    for o in others:
+        cells = []
+        for e in env_ids:
+            x = stats_key[e].get(f"{learned}_improves_on", {}).get(o)
+            cells.append(
+                f"{x['p']:.2f} [{x['interval'][0]:.2f}, {x['interval'][1]:.2f}]" if x else "—"
+            )
+        lines.append(f"| {o} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# -- plots ------------------------------------------------------------------------------------
+
+
+def _plot_intervals(path: Path, stats: dict, agents, env_ids) -> None:
     import matplotlib.pyplot as plt
 
-    steps = np.array([r["timesteps"] for r in curve], dtype=float)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    itae_keys = sorted(k for k in (curve[0] if curve else {}) if k.startswith("itae:"))
-    colors = {}  # one colour per env: PPO's curve and the baseline's line on it
-    for key in itae_keys or ["eval_itae"]:
-        env_id = key[5:] or "all"
-        colors[env_id] = f"C{len(colors)}"
-        axes[0].plot(
-            steps,
-            [r[key] for r in curve],
-            "o-",
-            ms=3,
-            color=colors[env_id],
-            label=f"PPO {env_id} (seeds {EVAL_SEED_BASE}+)",
-        )
-    for (agent, env_id), value in baselines.items():
-        colors.setdefault(env_id, f"C{len(colors)}")
-        axes[0].axhline(
-            value, ls="--", lw=1, color=colors[env_id], label=f"{agent} {env_id} (evaluation seeds)"
-        )
-    axes[0].set_yscale("log")
-    axes[0].set_xlabel("env steps")
-    axes[0].set_ylabel("ITAE (m s²)")
-    axes[0].legend(fontsize=7)
-    reward = [
-        (s, r["train_ep_reward"])
-        for s, r in zip(steps, curve, strict=True)
-        if r.get("train_ep_reward") is not None
-    ]
-    if reward:
-        axes[1].plot(*zip(*reward, strict=True), "o-", ms=3)
-    axes[1].set_xlabel("env steps")
-    axes[1].set_ylabel("training episode return")
-    fig.suptitle("PPO learning curve")
+    from .statistics import plot_intervals
+
+    fig, axes = plt.subplots(
+        len(STAT_METRICS), len(env_ids), figsize=(3.3 * len(env_ids), 2.2 * len(STAT_METRICS))
+    )
+    axes = np.atleast_2d(axes)
+    for i, key in enumerate(STAT_METRICS):
+        for j, env_id in enumerate(env_ids):
+            ax = axes[i, j]
+            est = {a: stats[key][env_id][a] for a in agents if "iqm" in stats[key][env_id][a]}
+            if est:
+                plot_intervals(ax, est, metric="iqm", label=f"{key} (m s²)")
+            ax.set_xscale("log")
+            ax.set_title(env_id.removeprefix("BAUV-"), fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.xaxis.label.set_size(7)
+    fig.suptitle(
+        "IQM and 95 % stratified bootstrap interval over training seeds x evaluation seeds",
+        fontsize=9,
+    )
     fig.tight_layout()
+    _save(fig, path)
+
+
+def _plot_curves(path: Path, curves: dict, baselines: dict) -> None:
+    import matplotlib.pyplot as plt
+
+    from .statistics import plot_seed_curves
+
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    plot_seed_curves(ax, curves, statistic="iqm", label="PPO, held-out seeds 1000+", color="C0")
+    for k, ((agent, env_id), value) in enumerate(baselines.items()):
+        ax.axhline(
+            value, ls="--", lw=1, color=f"C{k + 1}", label=f"{agent} {env_id} (evaluation seeds)"
+        )
+    ax.set_yscale("log")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("ITAE (m s²)")
+    ax.legend(fontsize=7)
+    ax.set_title(f"PPO learning curves: {len(curves)} training seeds, their IQM and interval")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def _write_records(out: Path, records: list[dict]) -> None:
+    atomic_write_text(out / "records.json", json.dumps(records, indent=0, default=_json_default))
+    keys = [m.key for m in METRICS if any(m.key in r for r in records)]
+    columns = ["env_id", "agent", "train_seed", "seed", *keys, "terminated"]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(records)
+    atomic_write_text(out / "records.csv", buf.getvalue())
+
+
+# -- the experiment ---------------------------------------------------------------------------
+
+
+def _check(out, seeds, train_seeds, resume, overwrite):
+    with user_input():
+        check_output_folder(out)
+        for name, value in (("seeds", seeds), ("train_seeds", train_seeds)):
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+                raise TypeError(f"{name} must be a list of ints, got {value!r}")
+        seeds = [integer("seed", s, minimum=0) for s in seeds]
+        train_seeds = [integer("train seed", s, minimum=0, maximum=2**31 - 1) for s in train_seeds]
+        if not seeds:
+            raise ValueError("seeds must hold at least one seed, got none")
+        if not train_seeds:
+            raise ValueError("train_seeds must hold at least one training seed, got none")
+        for name, value in (("seeds", seeds), ("train_seeds", train_seeds)):
+            if len(set(value)) != len(value):
+                raise ValueError(f"{name} must be distinct, got {value}")
+        if resume and overwrite:
+            raise ValueError("resume and overwrite exclude each other: give one")
+        out = Path(out)
+        previous = (out / UNITS_DIR).exists() or any((out / f).exists() for f in REPORT_FILES)
+        if previous and not (resume or overwrite):
+            raise ValueError(
+                f"out {str(out)!r} holds a previous comparison; give --resume to continue it "
+                "(finished units are kept), --overwrite to start afresh, or another --out"
+            )
+    return seeds, train_seeds
+
+
+def _check_extra(extra_agents) -> list[str]:
+    """The extra agents' specs, checked (registered, distinct names, their files load), with
+    their folders made absolute: an evaluate unit takes a relative path inside the store."""
+    from .experiment import check_evaluation
+
+    with user_input():
+        if isinstance(extra_agents, str) or not hasattr(extra_agents, "__iter__"):
+            raise TypeError(f"extra_agents must be a list of agent specs, got {extra_agents!r}")
+        extra = list(extra_agents)
+        if not extra:
+            return []
+        names = [spec.partition("=")[0] for spec in extra]
+        taken = {*scored_agents("classical"), "ppo"}
+        for name in names:
+            if name in taken or names.count(name) > 1:
+                raise ValueError(
+                    f"extra agent {name!r} is scored already or twice; give each once, and "
+                    f"none of {sorted(taken)}"
+                )
+        check_evaluation([TRAIN_ENV_ID], extra, [0], ".", None, False, None)
+    out = []
+    for spec in extra:
+        name, sep, path = spec.partition("=")
+        out.append(f"{name}={Path(path).resolve()}" if sep else spec)
+    return out
 
 
 def compare(
@@ -107,137 +337,246 @@ def compare(
     total_timesteps: int | None = None,
     seeds=range(10),
     n_envs: int | None = None,
-    train_seed: int = 0,
+    train_seeds=DEFAULT_TRAIN_SEEDS,
+    extra_agents=(),
+    workers: int | None = None,
+    address: str | None = None,
     progress: bool = True,
     resume: bool = False,
     overwrite: bool = False,
     allow_pickle: bool = False,
 ) -> str:
-    """Train PPO on BAUV-Lemniscate-v0, then score it with the classical agents; a report.
+    """Train PPO on BAUV-Lemniscate-v0 for each training seed, score it with the classical
+    agents, and write the report with interval estimates.
 
     Parameters
     ----------
     out : path
-        Output folder: ``ppo/`` (the training run), ``evaluate/`` (metrics, plots, summary),
-        ``learning_curve.png`` and ``report.md``.
+        Output folder (see the module's docstring).
     total_timesteps, n_envs : int or None
-        Training budget and envs; None: the hyperparameter file's values (the default budget,
-        measured to fit, with the evaluation, in 20 minutes on a 2-core machine).
+        Each training run's budget and envs; None: the hyperparameter file's values.
     seeds : iterable of int
         Evaluation seeds (the same for every agent: common random numbers).
-    train_seed : int
-        The training seed.
+    train_seeds : iterable of int
+        One PPO training run per seed (their number is the ``runs`` of the intervals).
+    extra_agents : iterable of str
+        More agents to score beside the classical ones, as specs (``"pid-tuned=DIR"``, a
+        study of ``train.py tune``; ``"ppo=DIR"``, a policy trained elsewhere): each is one
+        run, and the report gives PPO's probability of improving on it.
+    workers, address
+        The engine (:func:`agents.engine.run_units`): 1 in-process, N > 1 (None: one per CPU)
+        on a local Ray instance, ``address`` a Ray cluster to join.
     progress : bool
-        Progress bars.
+        Progress lines (units done).
     resume : bool
-        Continue an interrupted training run in ``out/ppo`` (a finished one is reused).
+        Continue a previous comparison in ``out``: its finished units are kept, an unfinished
+        training run resumes from its checkpoint.
     overwrite : bool
-        Replace a previous training run in ``out/ppo`` (without it or ``resume``, one there is
-        refused).
+        Replace a previous comparison in ``out`` (without it or ``resume``, one is refused).
     allow_pickle : bool
-        Resume from a checkpoint of the format before (pickled statistics; unpickling runs any
-        code a file holds).
+        Accepted for the command line's symmetry; the engine's units load only the project's
+        pickle-free files.
 
     Returns
     -------
     str
         The report (Markdown), also written to ``out/report.md``.
     """
-    with user_input():  # the evaluation's arguments too, before the training
-        check_output_folder(out)
-        if isinstance(seeds, (str, bytes)) or not hasattr(seeds, "__iter__"):
-            raise TypeError(f"seeds must be a list of ints, got {seeds!r}")
-        seeds = [integer("seed", s, minimum=0) for s in seeds]
-        if not seeds:
-            raise ValueError("seeds must hold at least one seed, got none")
+    seeds, train_seeds = _check(out, seeds, train_seeds, resume, overwrite)
+    extra = _check_extra(extra_agents)
+    from .engine import Unit, run_units
+    from .hyperparams import load_hyperparams
+
+    with user_input():
+        # the whole entry, so the units' keys hold the hyperparameters, not the file's name
+        hp = load_hyperparams(TRAIN_ENV_ID)
+        if total_timesteps is not None:
+            integer("total_timesteps", total_timesteps, minimum=1)
+        if n_envs is not None:
+            integer("n_envs", n_envs, minimum=1)
     out = Path(out)
-    ppo_dir = out / "ppo"
+    if overwrite:
+        shutil.rmtree(out / UNITS_DIR, ignore_errors=True)
+        for f in REPORT_FILES:
+            (out / f).unlink(missing_ok=True)
+    store = out / UNITS_DIR
     t0 = time.perf_counter()
-    config = TrainConfig(
-        env_id=TRAIN_ENV_ID,
-        total_timesteps=total_timesteps,
-        seed=train_seed,
-        n_envs=n_envs,
-        out=ppo_dir,
-        resume=resume and (ppo_dir / CHECKPOINT_DIR).exists(),
-        overwrite=overwrite,
-        allow_pickle=allow_pickle,
-        progress=progress,
-    )
-    result = train(config)
-    if result["interrupted"] or not (ppo_dir / MODEL_FILE).is_file():
-        return (
-            f"training interrupted at {result['num_timesteps']} steps; rerun "
-            f"`train.py compare --out {out} --resume` to continue"
+    train_units = [
+        Unit(
+            "train",
+            {
+                "env_id": TRAIN_ENV_ID,
+                "seed": s,
+                "total_timesteps": total_timesteps or int(hp["total_timesteps"]),
+                "n_envs": n_envs,
+                "hyperparams": json.loads(json.dumps(hp)),
+                "eval_freq": None,
+            },
         )
+        for s in train_seeds
+    ]
+    trained = run_units(train_units, store, workers=workers, address=address, progress=progress)
     t_train = time.perf_counter() - t0
     classical = list(scored_agents("classical"))
-    agents = [*classical, f"ppo={ppo_dir}"]
-    records, summary = run_evaluate(
-        list(COMPARE_ENV_IDS), agents, seeds, out / "evaluate", progress=progress, plots=True
-    )
+    eval_config = {"env_ids": list(COMPARE_ENV_IDS), "seeds": seeds, "batch_size": len(seeds)}
+    eval_units = [Unit("evaluate", {"agents": [a], **eval_config}) for a in classical + extra]
+    eval_units += [
+        Unit("evaluate", {"agents": [f"ppo={t['policy']}"], **eval_config}) for t in trained
+    ]
+    evaluated = run_units(eval_units, store, workers=workers, address=address, progress=progress)
     t_eval = time.perf_counter() - t0 - t_train
-    names = [*classical, "ppo"]
-    table, means = _itae_table(records, names, list(COMPARE_ENV_IDS))
-    track_table, _ = _itae_table(records, names, list(COMPARE_ENV_IDS), key="itae_track")
-    acq_table, _ = _itae_table(records, names, list(COMPARE_ENV_IDS), key="acquisition_time")
+    records = []
+    for unit, result in zip(eval_units, evaluated, strict=True):
+        spec = unit.config["agents"][0]
+        train_seed = None
+        if spec.startswith("ppo="):
+            train_seed = train_seeds[[f"ppo={t['policy']}" for t in trained].index(spec)]
+        for r in result["records"]:
+            records.append({**r, "train_seed": train_seed})
+    for s, t in zip(train_seeds, trained, strict=True):  # a copy a user can find and evaluate
+        dest = out / f"ppo-seed{s}"
+        shutil.rmtree(dest, ignore_errors=True)
+        shutil.copytree(
+            store / t["policy"], dest, ignore=shutil.ignore_patterns("tb", "checkpoint")
+        )
+    names = [*classical, *(spec.partition("=")[0] for spec in extra), "ppo"]
+    stats = statistics(records, names, list(COMPARE_ENV_IDS), seeds)
+    t_stats = time.perf_counter() - t0 - t_train - t_eval
+    _write_records(out, records)
+    atomic_write_text(out / "statistics.json", json.dumps(stats, indent=1, default=_json_default))
+    _plot_intervals(out / "intervals.png", stats, names, list(COMPARE_ENV_IDS))
+    curves = {
+        s: ([row["timesteps"] for row in t["curve"]], [row["eval_itae"] for row in t["curve"]])
+        for s, t in zip(train_seeds, trained, strict=True)
+        if t["curve"]
+    }
+    _, means = _itae_table(records, names, list(COMPARE_ENV_IDS))
     baselines = {("pid", e): means[("pid", e)] for e in LEMNISCATE_IDS if ("pid", e) in means}
-    _plot_curve(out / "learning_curve.png", result["curve"], baselines)
+    if curves:
+        _plot_curves(out / "learning_curve.png", curves, baselines)
+    text = _report(
+        stats, records, names, names[:-1], seeds, train_seeds, trained, hp, t_train, t_eval
+    )
+    man = run_manifest(
+        {
+            "train_env_id": TRAIN_ENV_ID,
+            "train_seeds": train_seeds,
+            "seeds": seeds,
+            "env_ids": list(COMPARE_ENV_IDS),
+            "total_timesteps": train_units[0].config["total_timesteps"],
+            "n_envs": n_envs,
+            "workers": workers,
+            "address": address,
+            "agents": names,
+            "units": [u.key for u in train_units + eval_units],
+            "weights_sha256": {
+                s: t["weights_sha256"] for s, t in zip(train_seeds, trained, strict=True)
+            },
+            "bootstrap_reps": BOOTSTRAP_REPS,
+        }
+    )
+    man["wall_time_s"] = {
+        "train": round(t_train, 1),
+        "evaluate": round(t_eval, 1),
+        "statistics": round(t_stats, 1),
+    }
+    atomic_write_text(out / "manifest.json", json.dumps(man, indent=1, default=_json_default))
+    atomic_write_text(out / "report.md", text)
+    return text
+
+
+def _report(stats, records, names, classical, seeds, train_seeds, trained, hp, t_train, t_eval):
+    env_ids = list(COMPARE_ENV_IDS)
+    n_runs = len(train_seeds)
+
+    def runs_label(agent, runs):
+        return f"{n_runs} seeds" if agent == "ppo" else "1 (deterministic)"
 
     verdicts = []
     for env_id in LEMNISCATE_IDS:
-        p, q = means.get(("ppo", env_id)), means.get(("pid", env_id))
-        if q is None:
-            verdicts.append(f"{env_id}: no pid agent to compare with (PPO ITAE {p:.4g})")
+        ppo, pid = stats["itae"][env_id].get("ppo", {}), stats["itae"][env_id].get("pid", {})
+        poi = stats["itae"][env_id].get("ppo_improves_on", {}).get("pid")
+        if "iqm" not in ppo or "iqm" not in pid or poi is None:
+            verdicts.append(f"{env_id}: no interval (episodes without an ITAE)")
+            continue
+        lo, hi = poi["interval"]
+        if lo > 0.5:
+            word = "PPO beat PID"
+        elif hi < 0.5:
+            word = "PPO did not beat PID (PID better)"
         else:
-            word = "beat" if p < q else "did not beat"
-            verdicts.append(
-                f"{env_id}: PPO {word} PID on ITAE ({p:.4g} vs {q:.4g} m s², "
-                f"mean over {len(seeds)} seeds)"
-            )
+            word = "PPO and PID not separated"
+        verdicts.append(
+            f"{env_id}: {word} on ITAE: IQM {ppo['iqm']:.4g} vs {pid['iqm']:.4g} m s², "
+            f"P(PPO better) = {poi['p']:.2f} [{lo:.2f}, {hi:.2f}] over {n_runs} training seeds "
+            f"x {len(seeds)} evaluation seeds"
+        )
+    steps = [t["num_timesteps"] for t in trained]
+    walls = [t["history"]["total_wall_time_s"] for t in trained]
+    acq_table, _ = _itae_table(records, names, env_ids, key="acquisition_time")
     lines = [
         "# PPO against the classical agents",
         "",
-        f"PPO trained on {TRAIN_ENV_ID} for {result['num_timesteps']} env steps "
-        f"(seed {train_seed}) in {result['total_wall_time_s']:.0f} s "
-        f"({result['total_wall_time_s'] / 60:.1f} min, {result['steps_per_s'] or 0:.0f} "
-        f"steps/s this call); evaluation of {len(agents)} agents x {len(COMPARE_ENV_IDS)} envs "
-        f"x {len(seeds)} seeds took {t_eval:.0f} s. Evaluation seeds {seeds}; training never "
-        f"saw them (its envs start from seeds {train_env_seed(train_seed)}+, its learning "
-        f"curve uses {EVAL_SEED_BASE}+).",
+        f"PPO trained on {TRAIN_ENV_ID}, {n_runs} training seeds ({train_seeds}), "
+        f"{steps[0]} env steps each ({', '.join(f'{w / 60:.1f}' for w in walls)} min per run); "
+        f"training took {t_train / 60:.1f} min of wall time, the evaluation of "
+        f"{len(names) - 1} classical agents and {n_runs} PPO policies x {len(env_ids)} envs x "
+        f"{len(seeds)} evaluation seeds {t_eval:.0f} s. Evaluation seeds {seeds}; training "
+        "never saw them (its envs reset from seeds 10 000 000 + 1000 x seed + i, its learning "
+        "curve evaluates seeds 1000+).",
+        "",
+        "Intervals: 95 % stratified bootstrap (rliable, "
+        f"{BOOTSTRAP_REPS} resamples, seed 0) over training seeds within each evaluation seed "
+        "and over the evaluation seeds (task bootstrap); IQM: the interquartile mean over "
+        "training seeds x evaluation seeds (Agarwal et al., NeurIPS 2021). A classical agent "
+        "is one deterministic run: its interval is over the evaluation seeds.",
         "",
         "## Verdict (ITAE, lower is better)",
         "",
         *[f"- {v}" for v in verdicts],
         "",
-        "## ITAE (m s²), mean over seeds",
+        "## ITAE (m s²): IQM [95 % interval]",
         "",
-        table,
+        _interval_table(stats["itae"], names, env_ids, runs_label),
         "",
-        f"## The tracking phase: ITAE from {TRACK_START:g} s (m s²)",
+        "Mean [95 % interval]:",
+        "",
+        _mean_table(stats["itae"], names, env_ids),
+        "",
+        f"## The tracking phase: ITAE from {TRACK_START:g} s (m s²), IQM [95 % interval]",
         "",
         f"Over the same window [{TRACK_START:g} s, end] for every agent (the time weight counted "
         "from the window's start); the whole-run ITAE above is dominated by the catch-up from "
         "rest (bauv_env.tracking_phase).",
         "",
-        track_table,
+        _interval_table(stats["itae_track"], names, env_ids, runs_label),
+        "",
+        "## Probability that PPO improves on each classical agent",
+        "",
+        "P(a PPO run's ITAE < the other's on the same evaluation seed), averaged over the "
+        "evaluation seeds, with its 95 % interval; above 0.5 PPO is better.",
+        "",
+        "Whole run:",
+        "",
+        _poi_table(stats["itae"], classical, env_ids),
+        "",
+        f"From {TRACK_START:g} s:",
+        "",
+        _poi_table(stats["itae_track"], classical, env_ids),
         "",
         f"## Acquisition time (s): the error below {ACQUISITION_THRESHOLD:g} m to the end",
         "",
-        "Mean over the episodes that acquired; (k/n) where k of n did.",
+        "Mean over the episodes that acquired (all training seeds pooled); (k/n) where k of n did.",
         "",
         acq_table,
         "",
-        "## Evaluation summary",
-        "",
-        summary,
-        "",
         "## Files",
         "",
-        "- learning curve: `learning_curve.png`, `ppo/curve.csv`; model: `ppo/` "
-        "(hyperparameters in `ppo/config.json`); metrics and plots: "
-        "`evaluate/`",
+        "- `intervals.png`, `learning_curve.png` (every seed, their IQM and interval); "
+        "`records.json`/`.csv` (every episode), `statistics.json`; the policies in "
+        "`ppo-seed<k>/` (evaluate one with `train.py evaluate --agents ppo=DIR`, which also "
+        "plots its trajectories); `manifest.json`; the units in `units/`.",
+        f"- PPO hyperparameters: `agents/hyperparams/ppo.yml` (n_envs {hp['n_envs']}, "
+        f"n_steps {hp['n_steps']}, action_repeat {hp['action_repeat']}).",
     ]
-    text = "\n".join(lines) + "\n"
-    atomic_write_text(out / "report.md", text)
-    return text
+    return "\n".join(lines) + "\n"
