@@ -1,0 +1,600 @@
+"""The robustness protocol run, ``python train.py robustness``: every agent on every scenario.
+
+:func:`robustness` scores each agent on each evaluation case of a protocol (default
+``robustness-v1``, docs/scenarios.md) on one or more env ids, under common random numbers
+(:mod:`agents.robustness_cases`: on a case every agent meets the same vehicle, current
+realisation, sensor noise and start). The cases run in shards (one agent, one env id, up to
+``batch_size`` cases at once on the native vector env) through the experiment engine
+(:mod:`agents.engine`: in-process with ``workers=1``, else on Ray), whose store
+``OUT/units/`` keeps each finished shard: a rerun of an interrupted run skips them.
+
+Output folder::
+
+    OUT/records.json, OUT/records.csv    one record per (env id, agent, case): the case, the
+                                         scenario it ran, every metric, the failure
+    OUT/summary.md, OUT/summary.json     per evaluation set: mean and 95 % bootstrap interval of
+                                         each metric, failures, and each agent against the
+                                         reference agent on the same cases (paired)
+    OUT/degradation/<factor>.png         per sweep: the metric against the factor's value, one
+    OUT/degradation.png                  line (mean over the sweep's seeds) and band (their
+                                         range) per agent; the overview of every sweep
+    OUT/failures.md                      episodes terminated or diverged, per agent and set
+    OUT/manifest.json                    protocol (name, version, file SHA-256), env ids,
+                                         agents (with their policy files' SHA-256), seeds,
+                                         package versions, commit, wall times
+    OUT/units/                           the engine's store (finished shards)
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bauv_env import metric_table
+from bauv_env.protocol import DEFAULT_PROTOCOL, load_protocol
+from bauv_env.scenario import Scenario
+from bauv_env.validation import choice, integer
+
+from .evaluation import DEFAULT_BATCH_SIZE, MAX_BATCH_SIZE, parse_agent_spec
+from .experiment import check_evaluation
+from .registry import agent_spec
+from .report import _json_default, atomic_write_bytes, atomic_write_text, check_output_folder
+from .report import manifest as run_manifest
+from .robustness_cases import (
+    DIVERGED_RMSE,
+    protocol_cases,
+    protocol_sha256,
+    robustness_unit,
+    shard_bounds,
+)
+from .usage import user_input
+
+__all__ = [
+    "robustness",
+    "robustness_unit",
+    "DEFAULT_ENV",
+    "DEFAULT_METRIC",
+    "INTERVAL_METRICS",
+    "RESULT_FILES",
+]
+
+DEFAULT_ENV = "BAUV-Lemniscate-v0"
+#: The degradation curves' default metric: the tracking-phase RMSE (m), a distance a reader can
+#: picture (ITAE's m s² depends on the window's length).
+DEFAULT_METRIC = "rmse_track"
+#: The metrics the summary gives a mean and 95 % interval for (a distribution set), in order.
+INTERVAL_METRICS = ("itae", "itae_track", "rmse_track")
+#: The files of a finished run (a previous run is recognised by them).
+RESULT_FILES = ("records.json", "records.csv", "summary.md", "summary.json", "manifest.json")
+UNITS_DIR = "units"
+#: Bootstrap resamples of a summary interval (0.15 s each through rliable: 2 000 would make a
+#: 5-agent summary of the protocol a minute long; 1 000 moves a 95 % bound by well under its
+#: width's tenth).
+_BOOTSTRAP_REPS = 1000
+
+
+# -- checks -----------------------------------------------------------------------------------
+
+
+def _check(agents, protocol, env_ids, sets, out, metric, reference, batch_size, allow_pickle):
+    with user_input():
+        check_output_folder(out)
+        if not isinstance(protocol, str):
+            raise TypeError(f"protocol must be a protocol name such as {DEFAULT_PROTOCOL!r}")
+        loaded = load_protocol(protocol)
+        if sets is not None:
+            if isinstance(sets, str) or not list(sets):
+                raise ValueError(f"sets must be a non-empty list of set names, got {sets!r}")
+            for s in sets:
+                choice(f"protocol {protocol!r} set", s, loaded.evaluation_sets)
+        batch_size = integer("batch_size", batch_size, minimum=1, maximum=MAX_BATCH_SIZE)
+        lower = [m.key for m in metric_table.METRICS if m.better == "lower"]
+        choice("metric", metric, lower)
+        # the agents, env ids and output folder as an evaluation checks them (files load, ...)
+        check_evaluation(env_ids, agents, [0], out, None, allow_pickle, batch_size)
+        names = [parse_agent_spec(a)[0] for a in agents]
+        if len(set(names)) != len(names):
+            raise ValueError(f"agents must have distinct names, got {names}")
+        if reference is not None:
+            choice("reference agent", reference, names)
+    return loaded
+
+
+#: The file that names a ``NAME=PATH`` agent's content, by the agent's loader: PPO's manifest
+#: (which holds its model's and statistics' SHA-256), a tuned agent's parameters.
+_AGENT_FILES = ("policy.json", "tuned.json")
+
+
+def _agent_files_sha256(spec: str) -> str | None:
+    """SHA-256 of the file that defines a ``NAME=PATH`` agent (:data:`_AGENT_FILES`): a new
+    model or study in the same folder is a new unit, never an old result."""
+    name, options = parse_agent_spec(spec)
+    if not agent_spec(name).needs_path:
+        return None
+    for file_name in _AGENT_FILES:
+        path = Path(options["path"]) / file_name
+        if path.is_file():
+            return hashlib.sha256(path.read_bytes()).hexdigest()
+    return None
+
+
+def _absolute(spec: str) -> str:
+    name, options = parse_agent_spec(spec)
+    return f"{name}={Path(options['path']).resolve()}" if "path" in options else name
+
+
+# -- the run ----------------------------------------------------------------------------------
+
+
+def robustness(
+    agents,
+    protocol: str = DEFAULT_PROTOCOL,
+    env_ids=(DEFAULT_ENV,),
+    out="runs/robustness",
+    *,
+    sets=None,
+    metric: str = DEFAULT_METRIC,
+    reference: str | None = None,
+    batch_size: int = DEFAULT_BATCH_SIZE,
+    workers: int | None = None,
+    address: str | None = None,
+    overwrite: bool = False,
+    allow_pickle: bool = False,
+    progress: bool = True,
+    plots: bool = True,
+) -> str:
+    """Score ``agents`` on protocol ``protocol``'s evaluation sets; write the report to ``out``.
+
+    Parameters
+    ----------
+    agents : list of str
+        Agent specs (``"pid"``, ``"ppo=DIR"``); every one acts on a batch of observations.
+    protocol : str
+        A protocol name (:func:`bauv_env.protocol.list_protocols`).
+    env_ids : list of str
+        The env ids the protocol runs on (the task; the scenario changes vehicle, sea, sensors
+        and start on top of it).
+    out : path
+        Output folder (see the module's docstring). A finished run there is refused unless
+        ``overwrite``; an interrupted one is continued (its finished shards are kept).
+    sets : list of str or None
+        The evaluation sets to run (default: every one).
+    metric : str
+        The degradation curves' metric: any lower-is-better key of the metric table.
+    reference : str or None
+        The agent the others are compared with, case by case; None: the PID if it is scored.
+    batch_size : int
+        Cases per shard: run at once on the vector env (the records are the same for any).
+    workers, address
+        The engine (:func:`agents.engine.run_units`): 1 runs in-process, N > 1 on a local Ray
+        instance with N workers (None: one per CPU), ``address`` joins a Ray cluster.
+    overwrite : bool
+        Replace a finished run in ``out`` (and start its shards afresh).
+    allow_pickle : bool
+        Let ``NAME=PATH`` agents load pickled files (unpickling runs any code they hold).
+    progress, plots : bool
+        Progress lines; the degradation PNGs.
+
+    Returns
+    -------
+    str
+        The summary (Markdown), also in ``out/summary.md``.
+    """
+    agents = list(agents) if not isinstance(agents, str) else agents
+    env_ids = list(env_ids) if not isinstance(env_ids, str) else env_ids
+    reference_name = reference
+    if reference is None and not isinstance(agents, str):
+        scored = [parse_agent_spec(a)[0] for a in agents if isinstance(a, str)]
+        reference_name = "pid" if "pid" in scored else None
+    loaded = _check(
+        agents, protocol, env_ids, sets, out, metric, reference_name, batch_size, allow_pickle
+    )
+    from .engine import Unit, run_units
+
+    out = Path(out)
+    with user_input():
+        if any((out / f).exists() for f in RESULT_FILES) and not overwrite:
+            raise ValueError(
+                f"out {str(out)!r} holds a finished robustness run; give --overwrite to replace "
+                "it, or another --out"
+            )
+    if overwrite:
+        for f in RESULT_FILES:
+            (out / f).unlink(missing_ok=True)
+        shutil.rmtree(out / UNITS_DIR, ignore_errors=True)
+        shutil.rmtree(out / "degradation", ignore_errors=True)
+    set_names = list(sets) if sets is not None else list(loaded.evaluation_sets)
+    cases = protocol_cases(protocol, set_names)
+    sha = protocol_sha256(protocol)
+    units = []
+    for env_id in env_ids:
+        for spec in agents:
+            for start, stop in shard_bounds(len(cases), batch_size):
+                config = {
+                    "agent": _absolute(spec),
+                    "agent_files_sha256": _agent_files_sha256(spec),
+                    "env_id": env_id,
+                    "protocol": protocol,
+                    "protocol_sha256": sha,
+                    "sets": set_names,
+                    "start": start,
+                    "stop": stop,
+                    "env_kwargs": None,
+                    "allow_pickle": bool(allow_pickle),
+                }
+                units.append(Unit("robustness", config))
+    t0 = time.perf_counter()
+    results = run_units(units, out / UNITS_DIR, workers=workers, address=address, progress=progress)
+    wall = time.perf_counter() - t0
+    names = [parse_agent_spec(a)[0] for a in agents]
+    records = [r for result in results for r in result["records"]]
+    _write_records(out, records)
+    summary = summarise(records, names, env_ids, loaded, reference_name, metric)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=_json_default))
+    text = summary_markdown(summary, records, names, env_ids, loaded, metric, wall)
+    if plots:
+        for env_id in env_ids:
+            plot_degradation(out, records, names, env_id, loaded, metric, len(env_ids) > 1)
+    atomic_write_text(out / "failures.md", failure_markdown(records, names, env_ids))
+    man = run_manifest(
+        {
+            "protocol": protocol,
+            "protocol_version": loaded.version,
+            "protocol_sha256": sha,
+            "sets": set_names,
+            "seeds": {s: sorted({c.seed for c in loaded.cases(s)}) for s in set_names},
+            "env_ids": env_ids,
+            "agents": agents,
+            "agent_files_sha256": {a: _agent_files_sha256(a) for a in agents},
+            "metric": metric,
+            "reference": reference_name,
+            "batch_size": batch_size,
+            "workers": workers,
+            "address": address,
+            "diverged_rmse_m": DIVERGED_RMSE,
+        }
+    )
+    man["wall_time_s"] = round(wall, 2)
+    man["episodes"] = len(records)
+    atomic_write_text(out / "manifest.json", json.dumps(man, indent=1, default=_json_default))
+    atomic_write_text(out / "summary.md", text)
+    return text
+
+
+# -- records ----------------------------------------------------------------------------------
+
+_CASE_COLUMNS = ("env_id", "agent", "protocol", "set", "index", "seed", "factor", "value")
+
+
+def _write_records(out: Path, records: list[dict]) -> None:
+    atomic_write_text(out / "records.json", json.dumps(records, indent=0, default=_json_default))
+    metric_keys = [m.key for m in metric_table.METRICS if any(m.key in r for r in records)]
+    columns = [*_CASE_COLUMNS, *metric_keys, "terminated", "failure", "scenario"]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    for r in records:
+        row = dict(r)
+        row["scenario"] = json.dumps(r.get("scenario", {}), sort_keys=True)
+        writer.writerow(row)
+    atomic_write_text(out / "records.csv", buf.getvalue())
+
+
+def _values(records, key) -> np.ndarray:
+    v = [r.get(key) for r in records]
+    return np.array([np.nan if x is None else float(x) for x in v])
+
+
+# -- summary ----------------------------------------------------------------------------------
+
+
+def _interval(values: np.ndarray) -> dict:
+    """Mean and 95 % percentile-bootstrap interval over the episodes where ``values`` is
+    finite (:func:`agents.statistics.mean_interval`), and how many those are."""
+    from .statistics import mean_interval
+
+    finite = values[np.isfinite(values)]
+    if finite.size < 2:
+        mean = float(finite[0]) if finite.size else None
+        return {"mean": mean, "low": None, "high": None, "n": int(finite.size)}
+    mean, (low, high) = mean_interval(finite, reps=_BOOTSTRAP_REPS, seed=0)
+    return {"mean": float(mean), "low": float(low), "high": float(high), "n": int(finite.size)}
+
+
+def _mean(values: np.ndarray) -> float | None:
+    finite = values[np.isfinite(values)]
+    return float(np.mean(finite)) if finite.size else None
+
+
+def _failures(rows) -> dict:
+    return {
+        "terminated": sum(r["failure"] == "terminated" for r in rows),
+        "diverged": sum(r["failure"] == "diverged" for r in rows),
+    }
+
+
+def summarise(records, names, env_ids, protocol, reference, metric=DEFAULT_METRIC) -> dict:
+    """Per env id and set, per agent.
+
+    A distribution set: each of :data:`INTERVAL_METRICS` with its mean and 95 % interval, the
+    means of the acquisition time and of ``acquired`` (the fraction that acquired), the median
+    tracking RMSE, the failures, and the agent against ``reference`` on the same cases (the
+    paired difference of the tracking-phase ITAE, :func:`agents.statistics.paired_difference`).
+    A sweep: per value, the mean, least and largest ``metric`` and tracking-phase ITAE over the
+    value's seeds, and the failures (its curve; three seeds give no interval worth the name).
+    """
+    from .statistics import paired_difference
+
+    out = {}
+    for env_id in env_ids:
+        per_env = {}
+        for set_name in protocol.evaluation_sets:
+            rows = [r for r in records if r["env_id"] == env_id and r["set"] == set_name]
+            if not rows:
+                continue
+            by_agent = {a: [r for r in rows if r["agent"] == a] for a in names}
+            if rows[0].get("factor") is not None:
+                per_env[set_name] = {a: _sweep_entry(rs, metric) for a, rs in by_agent.items()}
+                continue
+            per_set = {}
+            for agent, rs in by_agent.items():
+                entry = {"episodes": len(rs)}
+                for key in INTERVAL_METRICS:
+                    entry[key] = _interval(_values(rs, key))
+                for key in ("acquisition_time", "acquired"):
+                    entry[key] = _mean(_values(rs, key))
+                rmse = _values(rs, "rmse_track")
+                entry["rmse_track_median"] = (
+                    float(np.nanmedian(rmse)) if np.isfinite(rmse).any() else None
+                )
+                entry.update(_failures(rs))
+                if reference is not None and agent != reference:
+                    ref = {r["index"]: r for r in by_agent[reference]}
+                    pairs = [(r, ref[r["index"]]) for r in rs if r["index"] in ref]
+                    x = _values([p[0] for p in pairs], "itae_track")
+                    y = _values([p[1] for p in pairs], "itae_track")
+                    ok = np.isfinite(x) & np.isfinite(y)
+                    if ok.sum() >= 2:
+                        d = paired_difference(x[ok], y[ok], reps=_BOOTSTRAP_REPS, seed=0)
+                        entry["vs_reference_itae_track"] = {"reference": reference, **d}
+                per_set[agent] = entry
+            per_env[set_name] = per_set
+        out[env_id] = per_env
+    return out
+
+
+def _sweep_entry(rows, metric) -> dict:
+    """A sweep's curve for one agent: per value, over its seeds."""
+    points = []
+    for value in dict.fromkeys(r["value"] for r in rows):
+        rs = [r for r in rows if r["value"] == value]
+        point = {"value": value, "episodes": len(rs), **_failures(rs)}
+        for key in dict.fromkeys((metric, "itae_track")):
+            x = _values(rs, key)
+            x = x[np.isfinite(x)]
+            point[key] = (
+                {"mean": float(x.mean()), "min": float(x.min()), "max": float(x.max())}
+                if x.size
+                else None
+            )
+        points.append(point)
+    return {"factor": rows[0]["factor"], "points": points}
+
+
+def _cell(entry: dict, key: str) -> str:
+    v = entry[key]
+    if v["mean"] is None:
+        return "—"
+    text = f"{v['mean']:.3g}"
+    if v["low"] is not None:
+        text += f" [{v['low']:.3g}, {v['high']:.3g}]"
+    if v["n"] < entry["episodes"]:
+        text += f" ({v['n']}/{entry['episodes']})"
+    return text
+
+
+def _sweep_value_text(value) -> str:
+    return f"{value:g}" if isinstance(value, (int, float)) else str(value)
+
+
+def summary_markdown(summary, records, names, env_ids, protocol, metric, wall) -> str:
+    unit = metric_table.metric(metric).unit
+    lines = [
+        f"# Robustness: {protocol.name}",
+        "",
+        f"{len(names)} agents ({', '.join(names)}) x {len(env_ids)} env ids "
+        f"({', '.join(env_ids)}), {len(records)} episodes in {wall:.0f} s. Every agent is "
+        "scored on the same cases (scenario, seed): the same vehicle, current realisation, "
+        "sensor noise and start (common random numbers). Intervals: 95 % percentile bootstrap "
+        f"over the set's episodes ({_BOOTSTRAP_REPS} resamples, seed 0); (k/n): over the k of n "
+        "episodes where the metric is defined. A failure is an episode the env terminated "
+        f"(error above 20 m) or one whose tracking-phase RMSE exceeds {DIVERGED_RMSE:g} m "
+        "(diverged).",
+        "",
+    ]
+    for env_id in env_ids:
+        lines += [f"## {env_id}", ""]
+        for set_name, per_set in summary[env_id].items():
+            if set_name.startswith("sweep-"):
+                continue
+            lines += [
+                f"### {set_name} ({next(iter(per_set.values()))['episodes']} episodes)",
+                "",
+                "| agent | ITAE (m s²) | ITAE from 30 s (m s²) | RMSE from 30 s (m) | median "
+                "RMSE (m) | acquired | failed | ITAE from 30 s − reference's, paired |",
+                "|---|---|---|---|---|---|---|---|",
+            ]
+            for agent, e in per_set.items():
+                vs = e.get("vs_reference_itae_track")
+                vs_text = (
+                    f"{vs['mean']:.3g} [{vs['mean_interval'][0]:.3g}, "
+                    f"{vs['mean_interval'][1]:.3g}]; lower on "
+                    f"{100 * vs['fraction_x_lower']:.0f} % of {vs['n']}"
+                    if vs
+                    else "—"
+                )
+                acq = e["acquired"]
+                med = e["rmse_track_median"]
+                lines.append(
+                    f"| {agent} | {_cell(e, 'itae')} | {_cell(e, 'itae_track')} | "
+                    f"{_cell(e, 'rmse_track')} | {'—' if med is None else f'{med:.3g}'} | "
+                    f"{'—' if acq is None else f'{100 * acq:.0f} %'} | "
+                    f"{e['terminated'] + e['diverged']}/{e['episodes']} | {vs_text} |"
+                )
+            lines.append("")
+        lines += [
+            f"### Sweeps: {metric} ({unit}), mean over each value's seeds; † where one failed",
+            "",
+        ]
+        for set_name in summary[env_id]:
+            if not set_name.startswith("sweep-"):
+                continue
+            rows = [r for r in records if r["env_id"] == env_id and r["set"] == set_name]
+            values = list(dict.fromkeys(r["value"] for r in rows))
+            factor = rows[0]["factor"]
+            lines += [
+                f"**{factor}**",
+                "",
+                "| agent | " + " | ".join(_sweep_value_text(v) for v in values) + " |",
+                "|---" * (len(values) + 1) + "|",
+            ]
+            for agent in names:
+                cells = []
+                for v in values:
+                    rs = [r for r in rows if r["agent"] == agent and r["value"] == v]
+                    x = _values(rs, metric)
+                    mark = "†" if any(r["failure"] for r in rs) else ""
+                    cells.append((f"{np.nanmean(x):.3g}" if np.isfinite(x).any() else "—") + mark)
+                lines.append(f"| {agent} | " + " | ".join(cells) + " |")
+            lines.append("")
+    lines += [
+        "## Files",
+        "",
+        "records.json / records.csv (per episode), summary.json, failures.md, degradation/*.png, "
+        "manifest.json (protocol version and SHA-256, seeds, versions, commit).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def failure_markdown(records, names, env_ids) -> str:
+    """Episodes terminated (t) and diverged (d) of each agent, per set (a sweep by its factor)."""
+    lines = [
+        "# Failures: terminated (t) / diverged (d) of n episodes",
+        "",
+        f"Terminated: the env ended the episode (position error above 20 m, or a state not "
+        f"finite). Diverged: ran to the end with a tracking-phase RMSE above {DIVERGED_RMSE:g} m.",
+        "",
+    ]
+    for env_id in env_ids:
+        rows = [r for r in records if r["env_id"] == env_id]
+        sets = list(dict.fromkeys(r["set"] for r in rows))
+        lines += [
+            f"## {env_id}",
+            "",
+            "| set | " + " | ".join(names) + " |",
+            "|---" * (len(names) + 1) + "|",
+        ]
+        for s in sets:
+            cells = []
+            for a in names:
+                rs = [r for r in rows if r["set"] == s and r["agent"] == a]
+                t = sum(r["failure"] == "terminated" for r in rs)
+                d = sum(r["failure"] == "diverged" for r in rs)
+                cells.append(f"{t} t / {d} d of {len(rs)}" if t or d else f"0 of {len(rs)}")
+            lines.append(f"| {s} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+# -- degradation curves -----------------------------------------------------------------------
+
+
+def _nominal_value(factor: str):
+    return (
+        Scenario.__dataclass_fields__[factor].default
+        if factor in Scenario.__dataclass_fields__
+        else None
+    )
+
+
+def _draw_sweep(ax, records, names, metric):
+    factor = records[0]["factor"]
+    values = sorted(set(r["value"] for r in records))
+    for k, agent in enumerate(names):
+        mean, low, high = [], [], []
+        for v in values:
+            x = _values([r for r in records if r["agent"] == agent and r["value"] == v], metric)
+            x = x[np.isfinite(x)]
+            mean.append(np.mean(x) if x.size else np.nan)
+            low.append(np.min(x) if x.size else np.nan)
+            high.append(np.max(x) if x.size else np.nan)
+        ax.plot(values, mean, "o-", ms=3, lw=1.2, color=f"C{k}", label=agent)
+        ax.fill_between(values, low, high, color=f"C{k}", alpha=0.15, lw=0)
+        for v in values:  # a failed episode: a cross at its value
+            if any(r["failure"] for r in records if r["agent"] == agent and r["value"] == v):
+                ax.plot([v], [np.nanmax(high)], "x", color=f"C{k}", ms=4)
+    nominal = _nominal_value(factor)
+    if isinstance(nominal, (int, float)) and not isinstance(nominal, bool):
+        ax.axvline(nominal, color="0.5", ls=":", lw=1)
+    ax.set_yscale("log")
+    ax.set_xlabel(factor)
+
+
+def plot_degradation(out: Path, records, names, env_id, protocol, metric, suffix: bool) -> None:
+    """One PNG per sweep (``degradation/<factor>.png``) and an overview of every sweep."""
+    import matplotlib.pyplot as plt
+
+    entry = metric_table.metric(metric)
+    ylabel = f"{entry.title} ({entry.unit})"
+    sweeps = [s for s in protocol.evaluation_sets if s.startswith("sweep-")]
+    by_set = {s: [r for r in records if r["env_id"] == env_id and r["set"] == s] for s in sweeps}
+    by_set = {s: rs for s, rs in by_set.items() if rs}
+    if not by_set:
+        return
+    tag = f"-{env_id}" if suffix else ""
+    folder = out / "degradation"
+    folder.mkdir(parents=True, exist_ok=True)
+    for rs in by_set.values():
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        _draw_sweep(ax, rs, names, metric)
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{env_id}: {rs[0]['factor']} ({protocol.name})", fontsize=9)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        _save(fig, folder / f"{rs[0]['factor']}{tag}.png")
+    n = len(by_set)
+    cols = min(5, n)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
+    for ax, rs in zip(axes.flat, by_set.values(), strict=False):
+        _draw_sweep(ax, rs, names, metric)
+        ax.tick_params(labelsize=7)
+        ax.xaxis.label.set_size(8)
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].set_ylabel(ylabel, fontsize=8)
+    fig.suptitle(
+        f"{env_id}, {protocol.name}: {ylabel} against each factor (mean over seeds, band: "
+        "their range; x: a failed episode; dotted: nominal)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    _save(fig, out / f"degradation{tag}.png")
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
