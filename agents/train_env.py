@@ -2,8 +2,8 @@
 
 The wrapper stack, written out once (:func:`make_train_env`)::
 
-    N BAUV envs (native batched env: BAUVBatchVecEnv; or DummyVecEnv / SubprocVecEnv of
-                 bauv_env.make, each in ActionRepeat)
+    N BAUV envs (native batched env: BAUVBatchVecEnv, one BAUVVectorEnv for the whole env
+                 mix; or DummyVecEnv / SubprocVecEnv of bauv_env.make, each in ActionRepeat)
       -> VecMonitor (episode returns in raw reward units, for the learning curve)
       -> VecNormalize and PPO (added by agents.training)
 """
@@ -17,6 +17,8 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 
 import bauv_env
+from bauv_env.currents import CURRENT_MODES
+from bauv_env.scenario import Scenario
 from bauv_env.task import check_task_keywords
 from bauv_env.validation import choice, integer
 from bauv_env.vector_env import BAUVVectorEnv
@@ -29,6 +31,50 @@ __all__ = ["BAUVBatchVecEnv", "ActionRepeat", "MakeEnv", "make_train_env", "chec
 def check_repeat(action_repeat) -> int:
     """``action_repeat`` as an int >= 1 (TypeError or ValueError otherwise)."""
     return integer("action_repeat", action_repeat, minimum=1)
+
+
+# What the groups of one native vector env may differ in: each sub-env gets its group's start
+# mode (the vector env's per-sub-env start list) and its current (a Scenario(current=...)).
+MERGEABLE_KWARGS = ("start", "current")
+
+
+def _merged(groups) -> dict | None:
+    """The kwargs of ONE native vector env that runs every group's sub-envs, in order, as the
+    groups' own vector envs would; None if the groups differ in more than :data:`MERGEABLE_KWARGS`.
+
+    The first group's current is the env's; a sub-env of a group with another current gets
+    ``Scenario(current=...)``, which draws the same current from the same (main) stream as an env
+    made with that current (bauv_env.task.draw_current with the scenario's spec). A scenario
+    the groups carry is kept only where every group has the same current (else: None).
+    """
+    first = groups[0][1]
+
+    def others(kw):
+        return {k: v for k, v in kw.items() if k not in MERGEABLE_KWARGS}
+
+    rest = others(first)
+    for _, kw in groups[1:]:
+        other = others(kw)
+        try:
+            if other.keys() != rest.keys() or any(
+                other[k] is not v and not bool(other[k] == v) for k, v in rest.items()
+            ):
+                return None
+        except (TypeError, ValueError):  # values that do not compare (arrays): one env per group
+            return None
+    starts = [kw.get("start", "rest") for n, kw in groups for _ in range(n)]
+    currents = [kw.get("current", "none") for n, kw in groups for _ in range(n)]
+    if not all(isinstance(c, str) and c in CURRENT_MODES for c in currents) or not all(
+        isinstance(s, str) for s in starts
+    ):
+        return None  # the per-group path names the bad value as it always has
+    base = first.get("current", "none")
+    merged = {**rest, "start": starts, "current": base}
+    if any(c != base for c in currents):
+        if rest.get("scenario") is not None:
+            return None  # a scenario would have to carry each group's current too
+        merged["scenario"] = [None if c == base else Scenario(current=c) for c in currents]
+    return merged
 
 
 def _groups(envs, env_kwargs) -> list[tuple[int, dict]]:
@@ -88,27 +134,58 @@ class BAUVBatchVecEnv(VecEnv):
         ``action_repeat`` control steps from its start; the DummyVecEnv path instead starts
         the new episode with the next action). With episodes a whole number of repeats long,
         as the defaults are, this happens only after a failure.
+    merge_groups : bool
+        Run groups that differ only in ``start`` and ``current`` (the training mix of
+        ``ppo.yml``) as ONE native vector env (default), with a start mode and a scenario
+        ``Scenario(current=...)`` per sub-env: one batched call per control step instead of one
+        per group, and the same numbers, sub-env for sub-env (``tests/test_train_mix.py``).
+        False, or groups that differ in anything else: one native vector env per group.
+
+    Attributes
+    ----------
+    groups : list of (int, dict)
+        The groups as given, each with its env kwargs (the env id's defaults included).
+    sub_env_kwargs : list of dict
+        Each sub-env's env kwargs (its group's), in order: group 0's sub-envs first.
+    vector_envs : list of BAUVVectorEnv
+        The native vector envs stepped: one, or one per group. ``get_attr`` and
+        ``env_method`` reach the one that holds a sub-env (a merged env's ``config`` is group
+        0's; ``starts`` and ``scenarios`` hold each sub-env's start mode and scenario).
     """
 
-    def __init__(self, env_id: str, envs=1, action_repeat: int = 1, **env_kwargs):
+    def __init__(
+        self, env_id: str, envs=1, action_repeat: int = 1, merge_groups: bool = True, **env_kwargs
+    ):
         defaults = bauv_env.ENV_IDS[choice("env_id", env_id, bauv_env.ENV_IDS)]
         groups = _groups(envs, env_kwargs)
         self.action_repeat = check_repeat(action_repeat)
-        self.groups = []
+        resolved = []
         for n, kwargs in groups:
             check_task_keywords("BAUVBatchVecEnv", kwargs)
-            kw = {**defaults, **kwargs}
-            steps = bauv_env.episode_steps(**kw)
-            self.groups.append(BAUVVectorEnv(num_envs=n, max_episode_steps=steps, **kw))
-        first = self.groups[0]
-        for g in self.groups[1:]:
+            resolved.append((n, {**defaults, **kwargs}))
+        # The groups as given (defaults included), and each sub-env's kwargs, in order.
+        self.groups = resolved
+        self.sub_env_kwargs = [kw for n, kw in resolved for _ in range(n)]
+        merged = _merged(resolved) if merge_groups and len(resolved) > 1 else None
+        if merged is not None:
+            # the groups differ only in start and current, which do not change the episode
+            steps = bauv_env.episode_steps(**resolved[0][1])
+            n = len(self.sub_env_kwargs)
+            self.vector_envs = [BAUVVectorEnv(num_envs=n, max_episode_steps=steps, **merged)]
+        else:
+            self.vector_envs = []
+            for n, kw in resolved:
+                steps = bauv_env.episode_steps(**kw)
+                self.vector_envs.append(BAUVVectorEnv(num_envs=n, max_episode_steps=steps, **kw))
+        first = self.vector_envs[0]
+        for g in self.vector_envs[1:]:
             if g.single_observation_space.shape != first.single_observation_space.shape:
                 raise ValueError(
                     "the groups of envs must share one observation layout (n_preview, "
-                    f"observe_current), got {[g.layout.size for g in self.groups]} entries"
+                    f"observe_current), got {[g.layout.size for g in self.vector_envs]} entries"
                 )
         self.render_mode = None
-        self._sizes = [g.num_envs for g in self.groups]
+        self._sizes = [g.num_envs for g in self.vector_envs]
         self._offsets = np.cumsum([0] + self._sizes)
         super().__init__(
             sum(self._sizes), first.single_observation_space, first.single_action_space
@@ -118,7 +195,7 @@ class BAUVBatchVecEnv(VecEnv):
 
     def reset(self):
         obs = []
-        for g, start in zip(self.groups, self._offsets, strict=False):
+        for g, start in zip(self.vector_envs, self._offsets, strict=False):
             seeds = self._seeds[start : start + g.num_envs]
             seed = None if seeds[0] is None else [int(s) for s in seeds]
             o, _ = g.reset(seed=seed)
@@ -152,7 +229,7 @@ class BAUVBatchVecEnv(VecEnv):
 
     def step_wait(self):
         obs, rewards, dones, infos = [], [], [], []
-        for g, start in zip(self.groups, self._offsets, strict=False):
+        for g, start in zip(self.vector_envs, self._offsets, strict=False):
             o, r, d, info = self._step_group(g, self._actions[start : start + g.num_envs])
             obs.append(o)
             rewards.append(r)
@@ -166,7 +243,7 @@ class BAUVBatchVecEnv(VecEnv):
         )
 
     def close(self):
-        for g in self.groups:
+        for g in self.vector_envs:
             g.close()
 
     def get_attr(self, attr_name, indices=None):
@@ -189,7 +266,8 @@ class BAUVBatchVecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
     def _group_of(self, i):
-        return self.groups[int(np.searchsorted(self._offsets, i, side="right")) - 1]
+        """The native vector env that holds sub-env i."""
+        return self.vector_envs[int(np.searchsorted(self._offsets, i, side="right")) - 1]
 
 
 class ActionRepeat(gym.Wrapper):
@@ -234,14 +312,16 @@ def _split(n_envs: int, n_groups: int) -> list[int]:
     return [base + (g < extra) for g in range(n_groups)]
 
 
-def make_train_env(env_id: str, n_envs: int, hp: dict):
+def make_train_env(env_id: str, n_envs: int, hp: dict, *, merge_groups: bool = True):
     """The training VecEnv (before VecNormalize): ``n_envs`` envs of ``env_id``.
 
     The envs are split evenly over ``hp["env_mix"]`` groups, each with ``hp["env_kwargs"]``
     updated by its group's kwargs, each action held for ``hp["action_repeat"]`` control steps;
     ``hp["vec_env"]`` picks the native batched env (default),
     ``dummy`` (DummyVecEnv) or ``subproc`` (SubprocVecEnv) of ``bauv_env.make``. Wrapped in
-    VecMonitor, so that episode returns are logged in raw reward units.
+    VecMonitor, so that episode returns are logged in raw reward units. ``merge_groups``:
+    the native env runs groups that differ only in start and current as one vector env
+    (:class:`BAUVBatchVecEnv`; False: one per group, as before, for comparison).
     """
     if env_id not in bauv_env.ENV_IDS:
         bauv_env.make(env_id)  # raises with the "did you mean"
@@ -253,7 +333,7 @@ def make_train_env(env_id: str, n_envs: int, hp: dict):
     ]
     k = check_repeat(hp.get("action_repeat", 1))
     if hp["vec_env"] == "native":
-        venv = BAUVBatchVecEnv(env_id, groups, action_repeat=k)
+        venv = BAUVBatchVecEnv(env_id, groups, action_repeat=k, merge_groups=merge_groups)
     else:
         fns = [MakeEnv(env_id, kw, k) for n, kw in groups for _ in range(n)]
         if hp["vec_env"] == "dummy":

@@ -13,6 +13,8 @@ after an episode ends returns the first observation of the next one (reward 0).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
@@ -33,6 +35,7 @@ from .scenario import (
 )
 from .step import Signals, TaskModel, initial_state, make_signals
 from .task import (
+    START_MODES,
     ReferenceTable,
     check_task_keywords,
     check_vector_size,
@@ -42,7 +45,7 @@ from .task import (
     initial_offsets,
     make_config,
 )
-from .validation import check_keywords, integer
+from .validation import check_keywords, choice, describe, integer
 
 __all__ = ["BAUVVectorEnv"]
 
@@ -56,6 +59,9 @@ class BAUVVectorEnv(VectorEnv):
     sub-env; ``info`` holds the same keys as the single env, batched along axis 0.
     ``scenario`` is one for every sub-env (a distribution: each draws its own from its own
     seed) or a list of one per sub-env; ``scenarios`` holds each sub-env's present one.
+    ``start`` ("rest" or "on_reference") is one for every sub-env or a list of one per sub-env
+    (sub-env i then draws its start as a single env made with ``start=start[i]``);
+    ``starts`` holds each sub-env's, and ``config.start`` is sub-env 0's.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -73,7 +79,17 @@ class BAUVVectorEnv(VectorEnv):
         if render_mode is not None:
             raise ValueError("the vector env does not render; render a single BAUVEnv instead")
         check_task_keywords("BAUVVectorEnv", kwargs)
+        starts = kwargs.get("start", "rest")
+        if isinstance(starts, (list, tuple)):
+            starts = _start_list(starts, self.num_envs)
+            kwargs = {**kwargs, "start": starts[0]}
         self.config = cfg = make_config(trajectory, **kwargs)
+        if not isinstance(starts, tuple):
+            starts = (cfg.start,) * self.num_envs
+        self.starts = starts
+        # the config each sub-env draws its start with: the env's, or it with that start mode
+        configs = {mode: cfg if mode == cfg.start else replace(cfg, start=mode) for mode in starts}
+        self._start_configs = [configs[mode] for mode in starts]
         if max_episode_steps is not None:
             max_episode_steps = integer("max_episode_steps", max_episode_steps, minimum=1)
         self.max_episode_steps = max_episode_steps or cfg.episode_steps
@@ -190,7 +206,7 @@ class BAUVVectorEnv(VectorEnv):
         # own horizon as a single env continues it when it runs on past one period.
         cfg = self.config
         current, end = draw_current(cfg, rng, cfg.horizon_steps, spec=spec)
-        eta, velocity_ground = draw_start(cfg, rng, self.table, offset, scenario)
+        eta, velocity_ground = draw_start(self._start_configs[i], rng, self.table, offset, scenario)
         current, _ = extend_current(cfg, rng, current, end, self._horizon + 1, spec=spec)
         current = current[: self._horizon + 1]
         start = self._current_base[i]
@@ -314,3 +330,13 @@ class BAUVVectorEnv(VectorEnv):
             scenarios[:] = self.scenarios
             info["scenario"] = scenarios
         return info
+
+
+def _start_list(starts, num_envs: int) -> tuple:
+    """The vector env keyword ``start`` given as a list: one start mode per sub-env, checked."""
+    if len(starts) != num_envs:
+        raise ValueError(
+            f"start: a list of {len(starts)} start modes for num_envs = {num_envs}; give one "
+            f"per sub-env, or one for all (one of {START_MODES}), got {describe(starts)}"
+        )
+    return tuple(choice(f"start[{i}]", mode, START_MODES) for i, mode in enumerate(starts))

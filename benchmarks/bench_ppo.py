@@ -57,8 +57,12 @@ def _timing_callback(seconds: float):
     return _Timer()
 
 
-def measure(env_id: str, vec_env: str, n_envs: int, seconds: float, hp: dict) -> float:
-    """Env steps/s of PPO training on ``env_id`` with ``vec_env`` ("native", "dummy", "subproc")."""
+def measure(
+    env_id: str, vec_env: str, n_envs: int, seconds: float, hp: dict, merge_groups: bool = True
+) -> float:
+    """Env steps/s of PPO training on ``env_id`` with ``vec_env`` ("native", "dummy", "subproc");
+    ``merge_groups=False`` runs the env mix as one native vector env per group (as before
+    issue #15), for comparison."""
     import gymnasium as gym
     from stable_baselines3 import PPO
     from stable_baselines3.common import vec_env as sb3_vec
@@ -72,7 +76,7 @@ def measure(env_id: str, vec_env: str, n_envs: int, seconds: float, hp: dict) ->
         {**hp, "n_steps": max(1, rollout // n_envs), "batch_size": min(hp["batch_size"], rollout)}
     )
     if env_id.startswith("BAUV"):
-        venv = make_train_env(env_id, n_envs, {**hp, "vec_env": vec_env})
+        venv = make_train_env(env_id, n_envs, {**hp, "vec_env": vec_env}, merge_groups=merge_groups)
     else:
 
         def fn():
@@ -95,7 +99,8 @@ def measure(env_id: str, vec_env: str, n_envs: int, seconds: float, hp: dict) ->
 
 
 def bench_ppo(seconds: float = 10.0, env_id: str = ENV_ID) -> list[dict]:
-    """PPO training throughput rows: defaults, Pendulum-v1 with the same settings, n_envs sweep.
+    """PPO training throughput rows: defaults (the env mix in one native vector env, and in
+    one per group), Pendulum-v1 with the same settings, n_envs sweep.
 
     Parameters
     ----------
@@ -111,7 +116,8 @@ def bench_ppo(seconds: float = 10.0, env_id: str = ENV_ID) -> list[dict]:
         ``name``, ``env_id``, ``vec_env``, ``n_envs``, ``steps_per_s`` (control steps, i.e.
         env steps, per second: SB3's decisions times the action repeat) and ``ratio`` (to PPO
         on Pendulum-v1 with the default n_envs and settings, action repeat included, in a
-        DummyVecEnv).
+        DummyVecEnv). The defaults' row also holds ``to_one_group``: its steps/s over those
+        of one group of as many envs (the goal of issue #15: within 10 %).
     """
     import torch
 
@@ -120,26 +126,29 @@ def bench_ppo(seconds: float = 10.0, env_id: str = ENV_ID) -> list[dict]:
     torch.set_num_threads(1)
     hp = load_hyperparams(env_id)
     n = int(hp["n_envs"])
-    # the sweep runs one env group (no env_mix): the defaults' groups are separate native envs,
-    # and n_envs = 1 cannot be split over them
+    # the sweep runs one env group (no env_mix): n_envs = 1 cannot be split over the groups
     single = {**hp, "env_mix": [{}]}
+    groups = len(hp["env_mix"])
     configs = [
-        (f"defaults ({len(hp['env_mix'])} env groups)", env_id, hp["vec_env"], n, hp),
-        ("Pendulum-v1, same settings", "Pendulum-v1", "dummy", n, hp),
-        (f"native x{n}, one group", env_id, "native", n, single),
+        (f"defaults, {groups}-group mix", env_id, hp["vec_env"], n, hp, True),
+        ("Pendulum-v1, same settings", "Pendulum-v1", "dummy", n, hp, True),
+        (f"native x{n}, one group", env_id, "native", n, single, True),
     ]
+    if groups > 1 and hp["vec_env"] == "native":
+        configs.append((f"defaults, {groups} vec envs", env_id, "native", n, hp, False))
     for k in (1, 4, 8):
-        configs.append((f"DummyVecEnv x{k}", env_id, "dummy", k, single))
-    configs.append(("SubprocVecEnv x4", env_id, "subproc", 4, single))
+        configs.append((f"DummyVecEnv x{k}", env_id, "dummy", k, single, True))
+    configs.append(("SubprocVecEnv x4", env_id, "subproc", 4, single, True))
     for k in (1, 8):
-        configs.append((f"native x{k}", env_id, "native", k, single))
+        configs.append((f"native x{k}", env_id, "native", k, single, True))
     rows = []
-    for name, eid, vec, k, settings in configs:
-        rate = measure(eid, vec, k, seconds, settings)
+    for name, eid, vec, k, settings, merge in configs:
+        rate = measure(eid, vec, k, seconds, settings, merge_groups=merge)
         rows.append({"name": name, "env_id": eid, "vec_env": vec, "n_envs": k, "steps_per_s": rate})
     ref = rows[1]["steps_per_s"]
     for r in rows:
         r["ratio"] = r["steps_per_s"] / ref
+    rows[0]["to_one_group"] = rows[0]["steps_per_s"] / rows[2]["steps_per_s"]
     return rows
 
 
@@ -159,6 +168,13 @@ def print_rows(rows) -> None:
             f"{r['name']:<28} {r['vec_env']:<8} {r['n_envs']:>6} {r['steps_per_s']:>9.0f} "
             f"{r['ratio']:>9.2f}"
         )
+    for r in rows:
+        if "to_one_group" in r:
+            met = "met" if r["to_one_group"] >= 0.9 else "NOT met"
+            print(
+                f"target: {r['name']} within 10 % of one group of {r['n_envs']} envs: "
+                f"{r['to_one_group']:.2f} ({met})"
+            )
 
 
 if __name__ == "__main__":

@@ -55,3 +55,38 @@ def rollout(env, actions, seed):
 
 def stacked(infos, key):
     return np.array([np.asarray(i[key], dtype=float) for i in infos])
+
+
+def vector_parity(venv, envs, steps, seed, *, keys=INFO_KEYS, action_seed=1, on_reset=None):
+    """Sub-env i of the vector env ``venv`` against the single env ``envs[i]`` reset with
+    ``seed + i``, under the same random actions, through NEXT_STEP autoresets: observations,
+    rewards, ends and the info ``keys`` equal bit for bit. ``on_reset(vector_info, infos)``
+    checks more at the first reset. Returns the number of autoresets."""
+    n = len(envs)
+    rng = np.random.default_rng(action_seed)
+    actions = rng.uniform(-1.2, 1.2, (steps, n, 4)).astype(np.float32)
+    vo, vi = venv.reset(seed=seed)
+    infos = []
+    for i, e in enumerate(envs):
+        o, info = e.reset(seed=seed + i)
+        infos.append(info)
+        assert np.array_equal(vo[i], o), i
+        for key in keys:
+            assert np.array_equal(vi[key][i], info[key]), (key, i)
+    if on_reset is not None:
+        on_reset(vi, infos)
+    resets, done = 0, [False] * n
+    for t in range(steps):
+        vo, vr, vt, vtr, vi = venv.step(actions[t])
+        for i, e in enumerate(envs):
+            if done[i]:  # NEXT_STEP autoreset: the reset's observation, reward 0
+                o, info = e.reset()
+                r, te, tr, resets = 0.0, False, False, resets + 1
+            else:
+                o, r, te, tr, info = e.step(actions[t, i])
+            assert np.array_equal(vo[i], o), (t, i)
+            assert vr[i] == r and vt[i] == te and vtr[i] == tr, (t, i)
+            for key in keys:
+                assert np.array_equal(vi[key][i], info[key]), (key, t, i)
+            done[i] = te or tr
+    return resets

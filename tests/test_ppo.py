@@ -455,7 +455,7 @@ def test_sb3_trains_on_the_native_vector_env_adapter():
 
     venv = BAUVBatchVecEnv(ENV_ID, 4, current="gauss-markov")
     assert venv.num_envs == 4 and venv.observation_space.shape == (30,)
-    assert [g.config.current for g in venv.groups] == ["gauss-markov"]
+    assert [g.config.current for g in venv.vector_envs] == ["gauss-markov"]
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
     model.learn(512)
     assert model.num_timesteps == 512

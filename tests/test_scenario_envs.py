@@ -10,7 +10,7 @@ import pickle
 import gymnasium as gym
 import numpy as np
 import pytest
-from scenario_helpers import EVERYTHING, INFO_KEYS, rollout
+from scenario_helpers import EVERYTHING, INFO_KEYS, rollout, vector_parity
 
 import bauv_env
 from bauv_env.params import CurrentParams
@@ -46,27 +46,12 @@ def _parity(actuator, specs, steps, seed, **kwargs):
         bauv_env.make("BAUV-LemniscateCurrent-v0", actuator=actuator, scenario=s, **kwargs)
         for s in specs
     ]
-    actions = np.random.default_rng(1).uniform(-1.2, 1.2, (steps, n, 4)).astype(np.float32)
-    vo, vi = venv.reset(seed=seed)
-    outs = [e.reset(seed=seed + i) for i, e in enumerate(envs)]
-    resets, done = 0, [False] * n
-    for i in range(n):
-        assert np.array_equal(vo[i], outs[i][0])
-        assert vi["scenario"][i] == outs[i][1].get("scenario")
-    for t in range(steps):
-        vo, vr, vt, vtr, vi = venv.step(actions[t])
-        for i, e in enumerate(envs):
-            if done[i]:  # NEXT_STEP autoreset: the reset's observation, reward 0
-                o, info = e.reset()
-                r, te, tr, resets = 0.0, False, False, resets + 1
-            else:
-                o, r, te, tr, info = e.step(actions[t, i])
-            assert np.array_equal(vo[i], o), (t, i)
-            assert vr[i] == r and vt[i] == te and vtr[i] == tr, (t, i)
-            for key in INFO_KEYS:
-                assert np.array_equal(vi[key][i], info[key]), (key, t, i)
-            done[i] = te or tr
-    return resets
+
+    def same_scenarios(vector_info, infos):
+        for i, info in enumerate(infos):
+            assert vector_info["scenario"][i] == info.get("scenario")
+
+    return vector_parity(venv, envs, steps, seed, keys=INFO_KEYS, on_reset=same_scenarios)
 
 
 @pytest.mark.parametrize("actuator", ["fins", "ideal", "fins-resolved"])

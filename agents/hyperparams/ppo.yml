@@ -12,7 +12,7 @@
 #   0.5 m random offsets; half of each with the Gauss-Markov current, so that one policy is
 #   trained for both lemniscate envs and its current inputs are never out of distribution.
 BAUV-Lemniscate-v0: &lemniscate
-  total_timesteps: 5000000      # control steps: ~10 min on one core of this 2-core machine
+  total_timesteps: 5000000      # control steps: ~8 min alone on one core of this machine
   n_envs: 32
   vec_env: native               # measured fastest on 2 cores (benchmarks/bench_ppo.py)
   action_repeat: 4
