@@ -76,3 +76,17 @@ register_agent(
     needs_path=True,
     description="a PPO policy, from the folder `train.py train --out PATH` wrote",
 )
+register_agent(
+    "pid-tuned",
+    "agents.tuned:build_pid_tuned",
+    kind="tuned",
+    needs_path=True,
+    description="a PID tuned by `train.py tune --agent pid --out PATH`",
+)
+register_agent(
+    "hinf-tuned",
+    "agents.tuned:build_hinf_tuned",
+    kind="tuned",
+    needs_path=True,
+    description="an H-infinity tuned by `train.py tune --agent hinf --out PATH`",
+)

@@ -270,10 +270,15 @@ FeedforwardAgent = InverseDynamicsFeedforwardAgent
 
 
 @lru_cache(maxsize=32)
-def _tracking_hinf(nominal: HullParams, dt: float):
+def _tracking_hinf(nominal: HullParams, dt: float, **design):
+    """:func:`controllers.hinf.design_tracking_hinf` on the nominal hull at ``dt``; ``design``
+    (hashable: ``bandwidth`` as a tuple) overrides its ``bandwidth``, ``w_ks`` or ``shift``."""
     from controllers.hinf import design_tracking_hinf
 
-    return design_tracking_hinf(nominal, dt=dt)
+    return design_tracking_hinf(nominal, dt=dt, **design)
+
+
+HINF_DESIGN_KEYS = ("bandwidth", "w_ks", "shift")
 
 
 class HinfAgent(ControllerAgent):
@@ -282,11 +287,24 @@ class HinfAgent(ControllerAgent):
     Designed by :func:`controllers.hinf.design_tracking_hinf` when the agent is built (cached
     per nominal model and dt), reduced, discretised at the env's dt and checked for closed-loop
     stability there; ``agent.gammas`` reports the achieved gamma per channel.
+
+    ``design`` (optional) overrides the design parameters of
+    :func:`controllers.hinf.design_tracking_hinf`: a dict of any of ``bandwidth`` (one number
+    or four, rad/s), ``w_ks`` and ``shift`` (the tuned agents of :mod:`agents.tuned`); without
+    it the agent is the default design, unchanged.
     """
 
-    def __init__(self, env, *, nominal=None):
+    def __init__(self, env, *, nominal=None, design=None):
         super().__init__(env, nominal=nominal)
-        self.design = _tracking_hinf(self.nominal, self.dt)
+        if design is None:
+            self.design = _tracking_hinf(self.nominal, self.dt)
+        else:
+            if not isinstance(design, dict) or not set(design) <= set(HINF_DESIGN_KEYS):
+                raise ValueError(f"design must be a dict of {HINF_DESIGN_KEYS}, got {design!r}")
+            keys = dict(design)
+            if "bandwidth" in keys:
+                keys["bandwidth"] = tuple(float(b) for b in np.atleast_1d(keys["bandwidth"]))
+            self.design = _tracking_hinf(self.nominal, self.dt, **keys)
         self.gammas = self.design.gammas
         self.law = self.design.controller(u_min=-self.capacities, u_max=self.capacities)
 

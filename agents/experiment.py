@@ -51,7 +51,11 @@ def check_evaluation(
         for spec in agents:
             name, options = parse_agent_spec(spec) if isinstance(spec, str) else tuple(spec)
             entry = agent_spec(name)
-            if entry.needs_path:
+            if entry.needs_path and entry.kind == "tuned":
+                from .tuned import read_tuned
+
+                read_tuned(options.get("path"), name)
+            elif entry.needs_path:
                 from .checkpoints import load_policy
 
                 load_policy(options.get("path"), allow_pickle=allow_pickle)

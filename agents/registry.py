@@ -12,6 +12,9 @@ Kinds:
 * ``"reference"``: a floor that controls nothing (``zero``): evaluated like the others, left
   out of the comparison, whose question is how PPO fares against the paper's controllers;
 * ``"learned"``: a trained policy, loaded from the folder its training wrote.
+* ``"tuned"``: a classical agent whose design a study searched (``train.py tune``,
+  :mod:`agents.tune`), loaded from the folder the study wrote; kept apart from ``"classical"``
+  so that the comparison's list of classical agents does not change.
 
 A builder may be given as ``"module:attribute"``, imported on first use. The built-in agents
 are registered that way by the package (:mod:`agents`), so that ``import agents`` imports no
@@ -36,7 +39,7 @@ __all__ = [
     "make_agent",
 ]
 
-KINDS = ("classical", "reference", "learned")
+KINDS = ("classical", "reference", "learned", "tuned")
 
 
 @dataclass(frozen=True)
