@@ -1,10 +1,10 @@
-"""The command line: ``python train.py {evaluate,train,compare,paper,fins} ...``.
+"""The command line: ``python train.py {evaluate,train,compare,robustness,paper,fins} ...``.
 
 ``train.py`` at the repository root (and the ``bauv`` console script) is :func:`main`; each
 sub-command is a tested function of this package: ``evaluate`` is
 :func:`agents.experiment.run_evaluate`, ``train`` :func:`agents.training.train`, ``compare``
-:func:`agents.compare.compare`, ``paper`` :func:`agents.paper.paper_report` and ``fins``
-:func:`agents.fin_report.fin_report`.
+:func:`agents.compare.compare`, ``robustness`` :func:`agents.robustness.robustness`,
+``paper`` :func:`agents.paper.paper_report` and ``fins`` :func:`agents.fin_report.fin_report`.
 
 Importing this module loads no numpy (neither does ``import agents``): :func:`main` sets the
 thread variables first, and the sub-commands import their heavy modules when they run.
@@ -180,13 +180,66 @@ def _cmd_compare(args) -> int:
         total_timesteps=args.total_timesteps,
         seeds=args.seeds,
         n_envs=args.n_envs,
-        train_seed=args.seed,
+        train_seeds=args.train_seeds,
+        extra_agents=args.extra_agents,
+        workers=args.workers,
+        address=args.address,
         progress=not args.quiet,
         resume=args.resume,
         overwrite=args.overwrite,
-        allow_pickle=args.allow_pickle,
     )
     print(summary)
+    return 0
+
+
+def _cmd_robustness(args) -> int:
+    from .robustness import robustness
+
+    summary = robustness(
+        args.agents,
+        args.protocol,
+        args.env,
+        args.out,
+        sets=args.sets,
+        metric=args.metric,
+        reference=args.reference,
+        batch_size=args.batch_size,
+        workers=args.workers,
+        address=args.address,
+        overwrite=args.overwrite,
+        allow_pickle=args.allow_pickle,
+        progress=not args.quiet,
+        plots=not args.no_plots,
+    )
+    print(summary)
+    print(f"wrote {Path(args.out) / 'summary.md'}")
+    return 0
+
+
+def _cmd_tune(args) -> int:
+    from .tune import tune
+
+    record = tune(
+        args.agent,
+        args.env,
+        args.out,
+        budget=args.budget,
+        randomise=args.randomise,
+        seed=args.seed,
+        episodes=args.episodes,
+        batch=args.batch,
+        workers=args.workers,
+        address=args.address,
+        overwrite=args.overwrite,
+        progress=not args.quiet,
+    )
+    keys = ("agent", "env_id", "randomise", "best_value", "rule_value", "best_params")
+    print(json.dumps({k: record[k] for k in keys}, indent=1))
+    print(
+        f"{record['trials']} trials {record['trials_by_status']}, {record['steps_used']} of "
+        f"{record['budget']} env steps; wrote {Path(args.out) / 'tuned.json'} (load it as "
+        f"{args.agent}-tuned={args.out})"
+    )
     return 0
 
 
@@ -210,6 +263,30 @@ _ALLOW_PICKLE = (
     "also load pickled files (vecnormalize.pkl and model zips of the format before, or from "
     "elsewhere): unpickling runs any code a file holds, so only for files you trust"
 )
+
+
+def _workers(text: str) -> int:
+    from bauv_env.validation import integer
+
+    return integer("workers", _int(text), minimum=1)
+
+
+def _engine_flags(parser) -> None:
+    """--workers and --address: how the experiment engine (agents.engine) runs the units."""
+    parser.add_argument(
+        "--workers",
+        type=_flag(_workers),
+        default=None,
+        metavar="N",
+        help="units run at once: 1 runs them in-process without Ray; default one per CPU on a "
+        "local Ray instance (loopback only)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="join an existing Ray cluster at this address (e.g. 'auto' or 'HOST:6379') "
+        "instead of starting a local instance",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -303,19 +380,135 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(func=_cmd_train)
 
     classical = ", ".join(scored_agents("classical"))
-    c = sub.add_parser("compare", help=f"train PPO, then score {classical} and ppo")
+    c = sub.add_parser(
+        "compare",
+        help=f"train PPO on several seeds, then score {classical} and ppo with intervals",
+    )
     c.add_argument("--out", type=_flag(_out_folder), default="runs/compare")
-    c.add_argument("--total-timesteps", type=_flag(_positive), default=None)
+    c.add_argument(
+        "--total-timesteps",
+        type=_flag(_positive),
+        default=None,
+        help="each training run's budget (default: the hyperparameter file's)",
+    )
     c.add_argument("--seeds", nargs="+", type=_flag(_seed), default=DEFAULT_SEEDS)
     c.add_argument("--n-envs", type=_flag(_positive), default=None)
-    c.add_argument("--seed", type=_flag(_train_seed), default=0, help="training seed")
-    c.add_argument("--resume", action="store_true")
     c.add_argument(
-        "--overwrite", action="store_true", help="replace a previous training run in OUT/ppo"
+        "--train-seeds",
+        nargs="+",
+        type=_flag(_train_seed),
+        default=[0, 1, 2],
+        metavar="SEED",
+        help="one PPO training run per seed, in parallel (default 0 1 2)",
     )
-    c.add_argument("--allow-pickle", action="store_true", help=_ALLOW_PICKLE)
+    c.add_argument(
+        "--extra-agents",
+        nargs="+",
+        default=[],
+        metavar="AGENT",
+        help="more agents to score beside the classical ones, e.g. pid-tuned=DIR (train.py tune)",
+    )
+    _engine_flags(c)
+    resume = c.add_mutually_exclusive_group()
+    resume.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a previous comparison in OUT: finished units are kept, an unfinished "
+        "training run resumes from its checkpoint",
+    )
+    resume.add_argument(
+        "--overwrite", action="store_true", help="replace a previous comparison in OUT"
+    )
     c.add_argument("--quiet", action="store_true")
     c.set_defaults(func=_cmd_compare)
+
+    from bauv_env.protocol import DEFAULT_PROTOCOL, list_protocols
+
+    b = sub.add_parser(
+        "robustness",
+        help="score agents on every scenario of a robustness protocol (docs/scenarios.md)",
+    )
+    b.add_argument(
+        "--agents",
+        nargs="+",
+        default=list(scored_agents("classical")),
+        metavar="AGENT",
+        help=f"agents to score (default: {classical}); a trained one as ppo=DIR",
+    )
+    b.add_argument("--protocol", default=DEFAULT_PROTOCOL, choices=list_protocols(), metavar="NAME")
+    b.add_argument("--env", nargs="+", default=ids[:1], choices=ids, metavar="ID")
+    b.add_argument(
+        "--sets", nargs="+", default=None, metavar="SET", help="evaluation sets (default: all)"
+    )
+    b.add_argument("--out", type=_flag(_out_folder), default="runs/robustness")
+    b.add_argument(
+        "--metric",
+        default="rmse_track",
+        help="the degradation curves' metric (a lower-is-better key of the metric table)",
+    )
+    b.add_argument(
+        "--reference",
+        default=None,
+        help="the agent each other is compared with case by case (default: pid if scored)",
+    )
+    b.add_argument(
+        "--batch-size",
+        type=_flag(_batch_size),
+        default=DEFAULT_BATCH_SIZE,
+        metavar="N",
+        help=f"cases per shard, run at once on the vector env (default {DEFAULT_BATCH_SIZE})",
+    )
+    _engine_flags(b)
+    b.add_argument(
+        "--overwrite", action="store_true", help="replace a finished run in OUT (and its shards)"
+    )
+    b.add_argument("--allow-pickle", action="store_true", help=_ALLOW_PICKLE)
+    b.add_argument("--no-plots", action="store_true")
+    b.add_argument("--quiet", action="store_true")
+    b.set_defaults(func=_cmd_robustness)
+
+    from .tune import DEFAULT_BATCH, DEFAULT_EPISODES
+
+    u = sub.add_parser(
+        "tune",
+        help="search a classical agent's design parameters on training episodes (docs/tuning.md)",
+    )
+    u.add_argument("--agent", required=True, choices=["pid", "hinf"])
+    u.add_argument("--env", default=ids[0], choices=ids, metavar="ID")
+    u.add_argument(
+        "--randomise",
+        default=None,
+        choices=list_protocols(),
+        metavar="PROTOCOL",
+        help="train on the protocol's training distribution (PROTOCOL/train); default nominal",
+    )
+    u.add_argument(
+        "--budget",
+        type=_flag(_positive),
+        required=True,
+        metavar="STEPS",
+        help="env steps, counted as PPO's --total-timesteps (control steps summed over episodes)",
+    )
+    u.add_argument("--out", type=_flag(_out_folder), default="runs/tune")
+    u.add_argument("--seed", type=_flag(_seed), default=0, help="sampler and training seeds")
+    u.add_argument(
+        "--episodes",
+        type=_flag(_positive),
+        default=DEFAULT_EPISODES,
+        help=f"training episodes per trial (default {DEFAULT_EPISODES})",
+    )
+    u.add_argument(
+        "--batch",
+        type=_flag(_positive),
+        default=DEFAULT_BATCH,
+        metavar="N",
+        help=f"trials asked of the sampler at once (default {DEFAULT_BATCH}); the study depends "
+        "on it, not on --workers",
+    )
+    _engine_flags(u)
+    u.add_argument("--overwrite", action="store_true", help="replace a study in OUT")
+    u.add_argument("--quiet", action="store_true")
+    u.set_defaults(func=_cmd_tune)
 
     r = sub.add_parser("paper", help="the paper-reproduction report (Tables 7 and 8)")
     r.add_argument("--out", type=_flag(_out_folder), default="runs/paper")
