@@ -166,6 +166,7 @@ def _cmd_train(args) -> int:
         allow_pickle=args.allow_pickle,
         progress=not args.quiet,
         eval_freq=args.eval_freq,
+        randomise=args.randomise,
     )
     result = train(cfg)
     print(json.dumps({k: v for k, v in result.items() if k != "curve"}, indent=1, default=str))
@@ -376,6 +377,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="replace a previous run in OUT (without it, one there is refused)",
     )
     t.add_argument("--allow-pickle", action="store_true", help=_ALLOW_PICKLE)
+    t.add_argument(
+        "--randomise",
+        default=None,
+        metavar="PROTOCOL",
+        help="domain randomisation: draw each training episode's scenario from the protocol's "
+        "training distribution (e.g. robustness-v1; docs/scenarios.md)",
+    )
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=_cmd_train)
 

@@ -81,6 +81,16 @@ def check_config(cfg) -> None:
             "--resume continues the run in the folder and --overwrite replaces it: give one"
         )
     integer("torch_threads", cfg.torch_threads, minimum=1)
+    if cfg.randomise is not None:
+        from bauv_env.protocol import list_protocols, load_protocol
+
+        if cfg.resume:
+            raise UsageError(
+                "--randomise sets a new run's training distribution; a resumed run keeps its "
+                "own: give one of --randomise and --resume"
+            )
+        choice("randomise protocol", cfg.randomise, list_protocols())
+        load_protocol(cfg.randomise).distribution("train")  # it has a training distribution
     check_output_folder(cfg.out, "out")
 
 

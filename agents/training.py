@@ -134,6 +134,11 @@ class TrainConfig:
     """Show progress: a bar on a terminal, a line every 30 s in a log."""
     eval_freq: int | None = None
     """Env steps between evaluations and checkpoints; None: the hyperparameter file's value."""
+    randomise: str | None = None
+    """Domain randomisation: a protocol name (e.g. ``"robustness-v1"``); the training envs draw
+    each episode's scenario from its training distribution (``scenario="<name>/train"`` in
+    the hyperparameters' ``env_kwargs``; the learning curve's evaluation envs stay nominal).
+    Not with ``resume`` (a resumed run keeps its settings)."""
     torch_threads: int = 1
     """torch intra-op threads. One: the MLP is small, and on a shared 2-core machine a second
     thread stalls (measured 100x slower updates while another process is busy)."""
@@ -401,6 +406,8 @@ def train(cfg: TrainConfig) -> dict:
             curve = [r for r in read_curve(out / CURVE_FILE) if r["timesteps"] <= done]
         else:
             hp = load_hyperparams(cfg.env_id, cfg.hyperparams)  # None, a YAML path or overrides
+            if cfg.randomise is not None:
+                hp["env_kwargs"] = {**hp["env_kwargs"], "scenario": f"{cfg.randomise}/train"}
             for name in ("total_timesteps", "n_envs", "eval_freq"):
                 if getattr(cfg, name) is not None:
                     hp[name] = getattr(cfg, name)

@@ -68,8 +68,9 @@ RUN_KEYS = {
     "action_repeat",
 }
 # Training-only env kwargs: the evaluation envs start at rest, without offsets, and fail at the
-# env's own max_error (training may end episodes earlier, so that it learns near the path).
-TRAINING_ONLY_ENV_KWARGS = ("random_offset", "start", "max_error")
+# env's own max_error (training may end episodes earlier, so that it learns near the path); a
+# training scenario (domain randomisation, train --randomise) is not the learning curve's task.
+TRAINING_ONLY_ENV_KWARGS = ("random_offset", "start", "max_error", "scenario")
 _PARAM_KWARGS = {  # env kwargs that are frozen parameter dataclasses, given in YAML as mappings
     "reward": ("bauv_env.reward", "RewardWeights"),
     "hull": ("bauv_env.params", "HullParams"),
