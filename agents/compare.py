@@ -41,9 +41,11 @@ from bauv_env.metric_table import METRICS
 from bauv_env.tracking_phase import ACQUISITION_THRESHOLD, TRACK_START
 from bauv_env.validation import integer
 
-from .registry import scored_agents
+from .evaluation import MAX_BATCH_SIZE
+from .registry import agent_names, scored_agents
 from .report import _json_default, atomic_write_bytes, atomic_write_text, check_output_folder
 from .report import manifest as run_manifest
+from .robustness import agent_files_sha256
 from .usage import user_input
 
 __all__ = [
@@ -99,11 +101,12 @@ def _itae_table(records, agents, env_ids, key: str = "itae") -> tuple[str, dict]
 def score_matrix(records, agent: str, env_id: str, key: str, seeds) -> np.ndarray:
     """``key`` of ``agent`` on ``env_id`` as (runs, tasks): one row per training seed (one for
     a classical agent), one column per evaluation seed, in the order of ``seeds``; NaN where a
-    record has no finite value."""
+    record has no finite value or its episode was terminated (its integrals stop early:
+    smaller, not better)."""
     rows = {}
     for r in records:
         if r["agent"] == agent and r["env_id"] == env_id:
-            v = r.get(key)
+            v = None if r.get("terminated") else r.get(key)
             rows.setdefault(r.get("train_seed"), {})[r["seed"]] = (
                 float(v) if v is not None and math.isfinite(v) else np.nan
             )
@@ -157,7 +160,7 @@ def statistics(records, agents, env_ids, seeds, learned="ppo", reps=BOOTSTRAP_RE
 
 def _interval_cell(e: dict) -> str:
     if "iqm" not in e:
-        return f"— ({e.get('missing', '?')} missing)"
+        return f"— ({e.get('missing', '?')} missing: terminated or without the value)"
     lo, hi = e["iqm_interval"]
     return f"{e['iqm']:.4g} [{lo:.4g}, {hi:.4g}]"
 
@@ -210,6 +213,7 @@ def _poi_table(stats_key: dict, others, env_ids, learned="ppo") -> str:
 
 def _plot_intervals(path: Path, stats: dict, agents, env_ids) -> None:
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     from .statistics import plot_intervals
 
@@ -224,6 +228,7 @@ def _plot_intervals(path: Path, stats: dict, agents, env_ids) -> None:
             if est:
                 plot_intervals(ax, est, metric="iqm", label=f"{key} (m s²)")
             ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels overlap on a log axis
             ax.set_title(env_id.removeprefix("BAUV-"), fontsize=8)
             ax.tick_params(labelsize=7)
             ax.xaxis.label.set_size(7)
@@ -296,7 +301,11 @@ def _check(out, seeds, train_seeds, resume, overwrite):
         if resume and overwrite:
             raise ValueError("resume and overwrite exclude each other: give one")
         out = Path(out)
-        previous = (out / UNITS_DIR).exists() or any((out / f).exists() for f in REPORT_FILES)
+        previous = (
+            (out / UNITS_DIR).exists()
+            or any((out / f).exists() for f in REPORT_FILES)
+            or any(out.glob("ppo-seed*"))
+        )
         if previous and not (resume or overwrite):
             raise ValueError(
                 f"out {str(out)!r} holds a previous comparison; give --resume to continue it "
@@ -317,7 +326,7 @@ def _check_extra(extra_agents) -> list[str]:
         if not extra:
             return []
         names = [spec.partition("=")[0] for spec in extra]
-        taken = {*scored_agents("classical"), "ppo"}
+        taken = {*agent_names(kind="classical"), "ppo"}  # aliases too: the same agent
         for name in names:
             if name in taken or names.count(name) > 1:
                 raise ValueError(
@@ -361,8 +370,8 @@ def compare(
         One PPO training run per seed (their number is the ``runs`` of the intervals).
     extra_agents : iterable of str
         More agents to score beside the classical ones, as specs (``"pid-tuned=DIR"``, a
-        study of ``train.py tune``; ``"ppo=DIR"``, a policy trained elsewhere): each is one
-        run, and the report gives PPO's probability of improving on it.
+        study of ``train.py tune``): each is one run, and the report gives PPO's probability
+        of improving on it. The names must differ from the classical agents' and ``ppo``.
     workers, address
         The engine (:func:`agents.engine.run_units`): 1 in-process, N > 1 (None: one per CPU)
         on a local Ray instance, ``address`` a Ray cluster to join.
@@ -384,7 +393,7 @@ def compare(
     """
     seeds, train_seeds = _check(out, seeds, train_seeds, resume, overwrite)
     extra = _check_extra(extra_agents)
-    from .engine import Unit, run_units
+    from .engine import Unit, remove_store, run_units
     from .hyperparams import load_hyperparams
 
     with user_input():
@@ -396,7 +405,8 @@ def compare(
             integer("n_envs", n_envs, minimum=1)
     out = Path(out)
     if overwrite:
-        shutil.rmtree(out / UNITS_DIR, ignore_errors=True)
+        with user_input():
+            remove_store(out / UNITS_DIR)
         for f in REPORT_FILES:
             (out / f).unlink(missing_ok=True)
     store = out / UNITS_DIR
@@ -418,8 +428,15 @@ def compare(
     trained = run_units(train_units, store, workers=workers, address=address, progress=progress)
     t_train = time.perf_counter() - t0
     classical = list(scored_agents("classical"))
-    eval_config = {"env_ids": list(COMPARE_ENV_IDS), "seeds": seeds, "batch_size": len(seeds)}
-    eval_units = [Unit("evaluate", {"agents": [a], **eval_config}) for a in classical + extra]
+    batch = min(len(seeds), MAX_BATCH_SIZE)
+    eval_config = {"env_ids": list(COMPARE_ENV_IDS), "seeds": seeds, "batch_size": batch}
+    eval_units = [Unit("evaluate", {"agents": [a], **eval_config}) for a in classical]
+    eval_units += [
+        Unit(
+            "evaluate", {"agents": [a], **eval_config, "agent_files_sha256": agent_files_sha256(a)}
+        )
+        for a in extra
+    ]
     eval_units += [
         Unit("evaluate", {"agents": [f"ppo={t['policy']}"], **eval_config}) for t in trained
     ]

@@ -54,6 +54,7 @@ import logging
 import math
 import numbers
 import os
+import shutil
 import socket
 import time
 from collections.abc import Sequence
@@ -62,7 +63,7 @@ from pathlib import Path
 
 from bauv_env.validation import boolean, choice, describe, integer
 
-from .progress import Progress
+from .progress import LOG_INTERVAL, Progress
 from .report import atomic_write_text
 from .usage import user_input
 
@@ -75,6 +76,7 @@ __all__ = [
     "unit_key",
     "run_units",
     "read_envelopes",
+    "remove_store",
     "execute_unit",
     "kind_function",
     "check_units",
@@ -461,6 +463,22 @@ def run_units(
     return [envelopes[key]["result"] for key in keys]
 
 
+def remove_store(store) -> None:
+    """Remove the store ``store`` (what ``--overwrite`` replaces), after checking that it is
+    one: every entry a unit's folder holding its ``unit.json``. A folder that is not a store
+    (a user's own, under the name) is refused with ValueError and left as it is."""
+    store = Path(os.fsdecode(os.fspath(store)))
+    if not store.exists():
+        return
+    strangers = [p.name for p in store.iterdir() if not (p / UNIT_FILE).is_file()]
+    if not store.is_dir() or strangers:
+        raise ValueError(
+            f"{str(store)!r} is not an experiment store (entries without {UNIT_FILE}: "
+            f"{strangers[:5]}): not removed; move it away or choose another --out"
+        )
+    shutil.rmtree(store)
+
+
 def read_envelopes(units, store) -> list[dict | None]:
     """The stored envelope of each unit (key, kind, result, wall_s, worker {pid, host},
     started, finished), or None for one not done; in the order of ``units``."""
@@ -638,7 +656,13 @@ def _run_on_ray(session: _Session, pending, store: Path, bar, workers, max_retri
                 unit = queue.pop(0)
                 ref = remote.remote(unit.kind, _canonical(unit.config), unit.key, str(store))
                 running[ref] = unit
-            ready, _ = ray.wait(list(running), num_returns=1)
+            # wake at the progress interval: a log says the units are running (a training
+            # unit can take many minutes with nothing finishing)
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=LOG_INTERVAL)
+            if not ready:
+                kinds = ", ".join(sorted({u.kind for u in running.values()}))
+                bar.note(f"{len(running)} running ({kinds})")
+                bar.set(bar.done)
             for ref in ready:
                 unit = running.pop(ref)
                 try:

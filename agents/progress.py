@@ -110,6 +110,8 @@ class Progress:
                 text += f", {format_duration((self.total - self.done) / rate)} left"
             else:
                 text += f", done in {format_duration(elapsed)}"
+        elif elapsed >= 1:  # nothing done yet: how long it has run
+            text += f", {format_duration(elapsed)} in"
         if self._note:
             text += f"; {self._note}"
         return text

@@ -64,6 +64,7 @@ __all__ = [
     "DEFAULT_METRIC",
     "INTERVAL_METRICS",
     "RESULT_FILES",
+    "agent_files_sha256",
 ]
 
 DEFAULT_ENV = "BAUV-Lemniscate-v0"
@@ -95,6 +96,10 @@ def _check(agents, protocol, env_ids, sets, out, metric, reference, batch_size, 
                 raise ValueError(f"sets must be a non-empty list of set names, got {sets!r}")
             for s in sets:
                 choice(f"protocol {protocol!r} set", s, loaded.evaluation_sets)
+            if len(set(sets)) != len(list(sets)):
+                raise ValueError(f"sets must be distinct, got {list(sets)}")
+        if not isinstance(env_ids, str) and len(set(env_ids)) != len(list(env_ids)):
+            raise ValueError(f"env ids must be distinct, got {list(env_ids)}")
         batch_size = integer("batch_size", batch_size, minimum=1, maximum=MAX_BATCH_SIZE)
         lower = [m.key for m in metric_table.METRICS if m.better == "lower"]
         choice("metric", metric, lower)
@@ -113,7 +118,7 @@ def _check(agents, protocol, env_ids, sets, out, metric, reference, batch_size, 
 _AGENT_FILES = ("policy.json", "tuned.json")
 
 
-def _agent_files_sha256(spec: str) -> str | None:
+def agent_files_sha256(spec: str) -> str | None:
     """SHA-256 of the file that defines a ``NAME=PATH`` agent (:data:`_AGENT_FILES`): a new
     model or study in the same folder is a new unit, never an old result."""
     name, options = parse_agent_spec(spec)
@@ -197,7 +202,7 @@ def robustness(
     loaded = _check(
         agents, protocol, env_ids, sets, out, metric, reference_name, batch_size, allow_pickle
     )
-    from .engine import Unit, run_units
+    from .engine import Unit, remove_store, run_units
 
     out = Path(out)
     with user_input():
@@ -207,9 +212,10 @@ def robustness(
                 "it, or another --out"
             )
     if overwrite:
+        with user_input():
+            remove_store(out / UNITS_DIR)
         for f in RESULT_FILES:
             (out / f).unlink(missing_ok=True)
-        shutil.rmtree(out / UNITS_DIR, ignore_errors=True)
         shutil.rmtree(out / "degradation", ignore_errors=True)
     set_names = list(sets) if sets is not None else list(loaded.evaluation_sets)
     cases = protocol_cases(protocol, set_names)
@@ -220,7 +226,7 @@ def robustness(
             for start, stop in shard_bounds(len(cases), batch_size):
                 config = {
                     "agent": _absolute(spec),
-                    "agent_files_sha256": _agent_files_sha256(spec),
+                    "agent_files_sha256": agent_files_sha256(spec),
                     "env_id": env_id,
                     "protocol": protocol,
                     "protocol_sha256": sha,
@@ -253,7 +259,7 @@ def robustness(
             "seeds": {s: sorted({c.seed for c in loaded.cases(s)}) for s in set_names},
             "env_ids": env_ids,
             "agents": agents,
-            "agent_files_sha256": {a: _agent_files_sha256(a) for a in agents},
+            "agent_files_sha256": {a: agent_files_sha256(a) for a in agents},
             "metric": metric,
             "reference": reference_name,
             "batch_size": batch_size,
@@ -324,7 +330,8 @@ def _failures(rows) -> dict:
 def summarise(records, names, env_ids, protocol, reference, metric=DEFAULT_METRIC) -> dict:
     """Per env id and set, per agent.
 
-    A distribution set: each of :data:`INTERVAL_METRICS` with its mean and 95 % interval, the
+    A distribution set: each of :data:`INTERVAL_METRICS` with its mean and 95 % interval over
+    the episodes that ran to the end (a terminated one's integrals stop early), the
     means of the acquisition time and of ``acquired`` (the fraction that acquired), the median
     tracking RMSE, the failures, and the agent against ``reference`` on the same cases (the
     paired difference of the tracking-phase ITAE, :func:`agents.statistics.paired_difference`).
@@ -347,8 +354,11 @@ def summarise(records, names, env_ids, protocol, reference, metric=DEFAULT_METRI
             per_set = {}
             for agent, rs in by_agent.items():
                 entry = {"episodes": len(rs)}
+                # a terminated episode's integrals stop early (smaller, not better): the
+                # means are over the episodes that ran to the end, (k/n) says how many
+                ran = [r for r in rs if r["failure"] != "terminated"]
                 for key in INTERVAL_METRICS:
-                    entry[key] = _interval(_values(rs, key))
+                    entry[key] = _interval(_values(ran, key))
                 for key in ("acquisition_time", "acquired"):
                     entry[key] = _mean(_values(rs, key))
                 rmse = _values(rs, "rmse_track")
@@ -358,7 +368,11 @@ def summarise(records, names, env_ids, protocol, reference, metric=DEFAULT_METRI
                 entry.update(_failures(rs))
                 if reference is not None and agent != reference:
                     ref = {r["index"]: r for r in by_agent[reference]}
-                    pairs = [(r, ref[r["index"]]) for r in rs if r["index"] in ref]
+                    pairs = [  # the cases both ran to the end
+                        (r, ref[r["index"]])
+                        for r in ran
+                        if r["index"] in ref and ref[r["index"]]["failure"] != "terminated"
+                    ]
                     x = _values([p[0] for p in pairs], "itae_track")
                     y = _values([p[1] for p in pairs], "itae_track")
                     ok = np.isfinite(x) & np.isfinite(y)
@@ -414,8 +428,10 @@ def summary_markdown(summary, records, names, env_ids, protocol, metric, wall) -
         f"({', '.join(env_ids)}), {len(records)} episodes in {wall:.0f} s. Every agent is "
         "scored on the same cases (scenario, seed): the same vehicle, current realisation, "
         "sensor noise and start (common random numbers). Intervals: 95 % percentile bootstrap "
-        f"over the set's episodes ({_BOOTSTRAP_REPS} resamples, seed 0); (k/n): over the k of n "
-        "episodes where the metric is defined. A failure is an episode the env terminated "
+        f"over the set's episodes that ran to the end ({_BOOTSTRAP_REPS} resamples, seed 0; a "
+        "terminated episode's integrals stop early); (k/n): over the k of n episodes where the "
+        "metric is defined and the episode ran to the end; the paired difference is over the "
+        "cases both agents ran to the end. A failure is an episode the env terminated "
         f"(error above 20 m) or one whose tracking-phase RMSE exceeds {DIVERGED_RMSE:g} m "
         "(diverged).",
         "",

@@ -72,7 +72,7 @@ def protocol_cases(name: str, sets=None) -> list[Case]:
 
 def shard_bounds(n_cases: int, batch_size: int) -> list[tuple[int, int]]:
     """[start, stop) slices covering ``n_cases`` in as few shards of at most ``batch_size`` as
-    possible, of near-equal size (1105 cases at 1024: two of 553 and 552, not 1024 and 81: a
+    possible, of near-equal size (1105 cases at 1024: two of 552 and 553, not 1024 and 81: a
     vector env's cost per episode falls with its batch)."""
     n_cases = integer("n_cases", n_cases, minimum=1)
     batch_size = integer("batch_size", batch_size, minimum=1)

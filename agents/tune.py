@@ -41,7 +41,6 @@ import csv
 import io
 import json
 import math
-import shutil
 import sys
 
 import numpy as np
@@ -180,12 +179,17 @@ def _check(
         if randomise is not None:
             choice("randomise protocol", randomise, list_protocols())
             load_protocol(randomise).distribution("train")
-        integer("seed", seed, minimum=0)
+        integer("seed", seed, minimum=0, maximum=2**32 - 1)  # TPESampler's seed is 32-bit
         integer("episodes", episodes, minimum=1)
         integer("batch", batch, minimum=1)
         integer("budget", budget, minimum=1)
         if workers is not None:
             integer("workers", workers, minimum=1)
+        if workers == 1 and address is not None:
+            raise ValueError(
+                f"workers=1 runs the trials in this process; address={address!r} names a Ray "
+                "cluster: give one of them"
+            )
         if max_trials is not None:
             integer("max_trials", max_trials, minimum=1)
         if env_kwargs is not None and not isinstance(env_kwargs, dict):
@@ -256,7 +260,7 @@ def tune(
     from optuna.distributions import FloatDistribution
     from optuna.trial import TrialState
 
-    from .engine import Unit, ray_instance, run_units
+    from .engine import Unit, ray_instance, remove_store, run_units
 
     folder, cost = _check(
         agent,
@@ -278,8 +282,8 @@ def tune(
     if overwrite:
         for n in STUDY_FILES:
             (folder / n).unlink(missing_ok=True)
-        if (folder / STORE).is_dir():
-            shutil.rmtree(folder / STORE)
+        with user_input():
+            remove_store(folder / STORE)  # checked: a store, not a folder of the user's
     folder.mkdir(parents=True, exist_ok=True)
     env_kwargs = dict(env_kwargs or {})
     scenario = None if randomise is None else f"{randomise}/train"

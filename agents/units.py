@@ -49,7 +49,7 @@ TRAIN_KEYS = {
     "eval_freq": None,
 }
 # What an "evaluate" unit's config may hold; no default for the first three.
-EVALUATE_KEYS = ("agents", "env_ids", "seeds", "env_kwargs", "batch_size")
+EVALUATE_KEYS = ("agents", "env_ids", "seeds", "env_kwargs", "batch_size", "agent_files_sha256")
 
 POLICY_DIR = "ppo"  # the training run's folder inside the unit's folder
 
@@ -245,7 +245,10 @@ def evaluate_unit(config: dict, unit_dir: Path) -> dict:
     the parameter mappings ``hull``, ``caudal``, ``dorsal``, ``current_params`` and ``reward``
     are built as in the hyperparameter file, :func:`agents.hyperparams.parse_env_kwargs`) and
     ``batch_size`` (episodes at once; None: one at a time on the single env; left out: the
-    evaluation's default; the records are the same either way).
+    evaluation's default; the records are the same either way), and ``agent_files_sha256``,
+    which the unit does not read: the caller's fingerprint of agent files outside the store
+    (a tuned study, a policy trained elsewhere), so that new files in the same folder make a
+    new key rather than reuse an old result.
 
     Returns ``{"records": [...]}``: one record per episode (env id, then agent, then seed),
     JSON-safe (NaN, a metric not defined in an episode, as None). No trajectories are kept.

@@ -432,3 +432,19 @@ def test_the_key_is_the_canonical_json_of_kind_config_and_engine_version():
 
 def _no_ray(*args, **kwargs):
     raise AssertionError("Ray was started before the inputs were checked")
+
+
+def test_overwrite_removes_a_store_and_nothing_else(tmp_path):
+    """--overwrite's removal (remove_store) takes a folder of unit folders only: a user's
+    folder that happens to have the store's name is refused and kept."""
+    from agents.engine import remove_store
+
+    run_units(evaluate_units(("pid",), ((0,),)), tmp_path / "store", workers=1, progress=False)
+    remove_store(tmp_path / "store")
+    assert not (tmp_path / "store").exists()
+    mine = tmp_path / "units"
+    (mine / "notes").mkdir(parents=True)
+    with pytest.raises(ValueError, match="not an experiment store"):
+        remove_store(mine)
+    assert (mine / "notes").is_dir()
+    remove_store(tmp_path / "absent")  # nothing there: nothing to do

@@ -99,6 +99,17 @@ def test_agents_meet_the_same_conditions_on_a_case():
     assert not np.array_equal(a.position, b.position)  # they did drive differently
     draw = load_protocol(PROTOCOL).draw(cases[3])
     assert draw.current_speed > 0 and draw.position_noise > 0  # a case where it matters
+    # the sensor noise: drawn at the reset from the case's seed, whatever the agent does after
+    a_env, b_env = (bauv_env.make(ENV_ID, scenario=cases[3].scenario) for _ in range(2))
+    a_env.reset(seed=cases[3].seed)
+    b_env.reset(seed=cases[3].seed)
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        a_env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+        b_env.step(np.zeros(4, dtype=np.float32))
+    noise_a, noise_b = a_env.unwrapped._noise, b_env.unwrapped._noise
+    assert np.abs(noise_a).max() > 0
+    np.testing.assert_array_equal(noise_a, noise_b)
 
 
 def test_failure_classes():
@@ -159,9 +170,11 @@ def test_robustness_writes_every_file(tmp_path):
     summary = json.loads((out / "summary.json").read_text())[ENV_ID]
     entry = summary["out-of-distribution-start"]["hinf"]
     hinf = [r for r in records[n:] if r["set"] == "out-of-distribution-start"]
+    ran = [r for r in hinf if r["failure"] != "terminated"]  # a terminated one stops early
     itae = entry["itae"]
-    assert itae["low"] <= itae["mean"] <= itae["high"] and itae["n"] == 60
-    assert np.isclose(itae["mean"], np.mean([r["itae"] for r in hinf]), rtol=1e-12)
+    assert itae["low"] <= itae["mean"] <= itae["high"] and itae["n"] == len(ran)
+    assert entry["terminated"] == 60 - len(ran) and entry["episodes"] == 60
+    assert np.isclose(itae["mean"], np.mean([r["itae"] for r in ran]), rtol=1e-12)
     paired = entry["vs_reference_itae_track"]
     assert paired["reference"] == "pid" and paired["n"] <= 60
     assert "vs_reference_itae_track" not in summary["out-of-distribution-start"]["pid"]
