@@ -6,10 +6,11 @@ tracking-phase ITAE (``itae_track``, :mod:`bauv_env.tracking_phase`) over traini
 within a budget of env steps counted as PPO's ``total_timesteps`` are. docs/tuning.md states
 the choices; in short:
 
-* Trials: the rule's own design first (enqueued: the study is never worse than the rule on its
-  training episodes), then TPE's. Trials are asked ``batch`` at a time (Optuna's ask/tell; TPE's
-  constant liar spreads a batch) and run as units of kind ``"tune-trial"`` of the experiment
-  engine (:func:`agents.engine.run_units`, in ``OUT/units``): in this process with
+* Trials: the rule's own design first (enqueued: when its trial completes, the study is never
+  worse than the rule on its training episodes), then TPE's. Trials are asked ``batch`` at a
+  time (Optuna's ask/tell; TPE's constant liar spreads a batch) and run as units of kind
+  ``"tune-trial"`` of the experiment engine (:func:`agents.engine.run_units`, in
+  ``OUT/units``): in this process with
   ``workers=1``, else on Ray. A trial's result depends on its config alone, and the batches do
   not depend on ``workers``: the same seed gives the same study on any number of workers.
 * A trial (:func:`trial_unit`): design the candidate (one that raises in design is a failed
