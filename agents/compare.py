@@ -315,8 +315,10 @@ def _check(out, seeds, train_seeds, resume, overwrite):
 
 
 def _check_extra(extra_agents) -> list[str]:
-    """The extra agents' specs, checked (registered, distinct names, their files load), with
-    their folders made absolute: an evaluate unit takes a relative path inside the store."""
+    """The extra agents' specs, checked (registered, distinct specs, their files load), with
+    their folders made absolute: an evaluate unit takes a relative path inside the store.
+    Specs of one name are runs of one agent (``pid-tuned=A pid-tuned=B``: two studies of
+    different seeds), scored with intervals over them as PPO's training seeds are."""
     from .experiment import check_evaluation
 
     with user_input():
@@ -328,11 +330,12 @@ def _check_extra(extra_agents) -> list[str]:
         names = [spec.partition("=")[0] for spec in extra]
         taken = {*agent_names(kind="classical"), "ppo"}  # aliases too: the same agent
         for name in names:
-            if name in taken or names.count(name) > 1:
+            if name in taken:
                 raise ValueError(
-                    f"extra agent {name!r} is scored already or twice; give each once, and "
-                    f"none of {sorted(taken)}"
+                    f"extra agent {name!r} is scored already; give none of {sorted(taken)}"
                 )
+        if len(set(extra)) != len(extra):
+            raise ValueError(f"extra agents must be distinct specs, got {extra}")
         check_evaluation([TRAIN_ENV_ID], extra, [0], ".", None, False, None)
     out = []
     for spec in extra:
@@ -445,9 +448,13 @@ def compare(
     records = []
     for unit, result in zip(eval_units, evaluated, strict=True):
         spec = unit.config["agents"][0]
-        train_seed = None
+        train_seed = None  # the run: PPO's training seed, an extra agent's index among its own
         if spec.startswith("ppo="):
             train_seed = train_seeds[[f"ppo={t['policy']}" for t in trained].index(spec)]
+        elif spec in extra:
+            name = spec.partition("=")[0]
+            same = [e for e in extra if e.partition("=")[0] == name]
+            train_seed = same.index(spec) if len(same) > 1 else None
         for r in result["records"]:
             records.append({**r, "train_seed": train_seed})
     for s, t in zip(train_seeds, trained, strict=True):  # a copy a user can find and evaluate
@@ -456,7 +463,7 @@ def compare(
         shutil.copytree(
             store / t["policy"], dest, ignore=shutil.ignore_patterns("tb", "checkpoint")
         )
-    names = [*classical, *(spec.partition("=")[0] for spec in extra), "ppo"]
+    names = [*classical, *dict.fromkeys(spec.partition("=")[0] for spec in extra), "ppo"]
     stats = statistics(records, names, list(COMPARE_ENV_IDS), seeds)
     t_stats = time.perf_counter() - t0 - t_train - t_eval
     _write_records(out, records)
@@ -507,7 +514,10 @@ def _report(stats, records, names, classical, seeds, train_seeds, trained, hp, t
     n_runs = len(train_seeds)
 
     def runs_label(agent, runs):
-        return f"{n_runs} seeds" if agent == "ppo" else "1 (deterministic)"
+        if agent == "ppo":
+            return f"{n_runs} seeds"
+        n = max(runs) if runs else 1
+        return f"{n} runs" if n > 1 else "1 (deterministic)"
 
     verdicts = []
     for env_id in LEMNISCATE_IDS:

@@ -91,6 +91,7 @@ def test_statistics_iqm_probability_and_missing():
         (["--workers", "0"], "--workers"),
         (["--resume", "--overwrite"], "not allowed with"),
         (["--extra-agents", "pid"], "scored already"),
+        (["--extra-agents", "feedforward=x"], "scored already"),  # an alias is the same agent
         (["--extra-agents", "pid-tuned=/nonexistent"], "/nonexistent"),
     ],
 )
