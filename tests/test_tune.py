@@ -12,6 +12,7 @@ two training episodes per trial, budgets of a few trials.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 
@@ -246,3 +247,29 @@ def test_the_randomised_study_runs_the_protocols_training_distribution(monkeypat
     assert seen["scenario"] == "robustness-v1/train" == record["scenario"]
     assert record["trials"] == 1 and record["steps_used"] == trial_cost(ENV_ID, 1)
     assert record["rule_status"] != "complete" or math.isfinite(record["rule_value"])
+
+
+def test_a_tuned_agent_is_scored_by_robustness(pid_study, tmp_path):
+    """robustness takes a tuned study like a trained policy, and keys its shards on the study's
+    file (a new study in the same folder is a new unit)."""
+    from agents.robustness import agent_files_sha256, robustness
+
+    out, _ = pid_study
+    spec = f"pid-tuned={out}"
+    assert agent_files_sha256(spec) == hashlib.sha256((out / "tuned.json").read_bytes()).hexdigest()
+    robustness(
+        [spec, "pid"],
+        "robustness-v1",
+        ["BAUV-Lemniscate-v0"],
+        tmp_path / "rob",
+        sets=["sweep-sensing_delay"],
+        workers=1,
+        progress=False,
+        plots=False,
+    )
+    records = json.loads((tmp_path / "rob" / "records.json").read_text())
+    assert [r["agent"] for r in records] == ["pid-tuned"] * 15 + ["pid"] * 15
+    summary = json.loads((tmp_path / "rob" / "summary.json").read_text())
+    assert summary["BAUV-Lemniscate-v0"]["sweep-sensing_delay"]["pid-tuned"]["factor"] == (
+        "sensing_delay"
+    )
