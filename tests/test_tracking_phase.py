@@ -391,7 +391,7 @@ def test_the_bar_charts_take_never_acquired_episodes(tmp_path):
 
 
 def test_the_compare_tables_say_over_how_many():
-    from agents.compare import _itae_table
+    from agents.compare_report import _itae_table
 
     records = _records()
     table, means = _itae_table(records, ["pid", "zero"], ["BAUV-Test-v0"], key="acquisition_time")
