@@ -22,11 +22,13 @@ $(STAMP): $(PY) pyproject.toml
 	$(PY) -m pip install -e '.[dev]'
 	touch $(STAMP)
 
-# Three PPO training seeds at once (one Ray worker each on the 2 cores), 4 M env steps each:
-# measured to fit, with the evaluation and the statistics, in 20 minutes here (README, Results).
+# Three PPO training seeds on the reference mix at once (one Ray worker each on the 2 cores),
+# 4 M env steps each, then a residual PPO on the inverse-dynamics feedforward per seed, 1 M
+# steps each: measured to fit, with the evaluation and the statistics, in 20 minutes here
+# (README, Results).
 run: $(STAMP)
 	$(PY) train.py compare --out runs/compare --overwrite --train-seeds 0 1 2 --workers 3 \
-		--total-timesteps 4000000
+		--total-timesteps 4000000 --residual ff-inverse-dynamics --residual-timesteps 1000000
 
 test: $(STAMP)
 	$(PY) -m pytest

@@ -77,6 +77,21 @@ register_agent(
     description="a PPO policy, from the folder `train.py train --out PATH` wrote",
 )
 register_agent(
+    "residual-ppo",
+    "agents.residual:build_residual_ppo",
+    kind="learned",
+    needs_path=True,
+    description="a PPO correction added to a classical agent's action, from the folder "
+    "`train.py train --agent residual-ppo --out PATH` wrote",
+)
+register_agent(
+    "sac",
+    "agents.sac:build_sac",
+    kind="learned",
+    needs_path=True,
+    description="a SAC policy, from the folder `train.py train --agent sac --out PATH` wrote",
+)
+register_agent(
     "pid-tuned",
     "agents.tuned:build_pid_tuned",
     kind="tuned",
@@ -89,4 +104,20 @@ register_agent(
     kind="tuned",
     needs_path=True,
     description="an H-infinity tuned by `train.py tune --agent hinf --out PATH`",
+)
+register_agent(
+    "ff-disturbance-tuned",
+    "agents.tuned:build_ff_disturbance_tuned",
+    kind="tuned",
+    needs_path=True,
+    description="the paper's feedforward + PID, its gains tuned by `train.py tune --agent "
+    "ff-disturbance --out PATH`",
+)
+register_agent(
+    "ff-inverse-dynamics-tuned",
+    "agents.tuned:build_ff_inverse_dynamics_tuned",
+    kind="tuned",
+    needs_path=True,
+    description="the inverse-dynamics feedforward + PID, its gains tuned by `train.py tune "
+    "--agent ff-inverse-dynamics --out PATH`",
 )

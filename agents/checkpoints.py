@@ -1,8 +1,10 @@
-"""The files of a PPO training run: their names, how they are written and how they are found.
+"""The files of a training run (PPO or SAC): their names, how they are written and how they
+are found.
 
 The one home of the saved-policy and checkpoint format, written by :mod:`agents.training` and
-read by the PPO agent (:mod:`agents.ppo`). Every policy folder holds a pair, a model and its
-VecNormalize statistics, and a manifest that names both with their SHA-256::
+read by the learned agents (:mod:`agents.learned`: ``ppo``, ``residual-ppo``, ``sac``). Every
+policy folder holds a pair, a model and its VecNormalize statistics, and a manifest that names
+both with their SHA-256::
 
     OUT/policy.json, OUT/model.zip,      the final policy: the manifest, SB3's zip (with the
     OUT/vecnormalize.json                  policy's JSON description) and the statistics (JSON)
@@ -43,6 +45,7 @@ from .policy_files import (
     read_policy,
     read_state_dicts,
     read_stats,
+    read_variables,
     stats_json,
 )
 from .report import atomic_write_bytes, atomic_write_text
@@ -162,7 +165,8 @@ def save_checkpoint(folder, model, vecnorm, extra: dict) -> Path:
     The pair goes to content-tagged files and ``state.json`` (written last) names them with
     their hashes, with ``extra`` (the run's state), the update count and the recent episodes
     of SB3's ``ep_info_buffer`` (what a resume restores; JSON, no pickle). ``num_timesteps``
-    counts control steps (SB3's count times the action repeat).
+    counts control steps (SB3's count times the action repeat). A SAC model's replay buffer
+    is not saved (``extra`` records that; :mod:`agents.training` on resuming one).
     """
     episodes = [
         [float(ep["r"]), int(ep["l"]), float(ep["t"])] for ep in (model.ep_info_buffer or [])
@@ -276,7 +280,7 @@ class PolicyFiles:
         return self.manifest is None or self.manifest.get("format") is None
 
 
-def _folder_files(p: Path, allow_pickle: bool) -> PolicyFiles:
+def _folder_files(p: Path, allow_pickle: bool, name: str = "ppo") -> PolicyFiles:
     for name in (CHECKPOINT_STATE, MANIFEST):
         if (p / name).is_file():
             state = read_manifest(p, name, legacy_ok=allow_pickle)
@@ -293,14 +297,15 @@ def _folder_files(p: Path, allow_pickle: bool) -> PolicyFiles:
             raise _refuse_pickle(p, f"the policy folder (no {MANIFEST}; {LEGACY_STATS_FILE})")
         return PolicyFiles(p / MODEL_FILE, p / LEGACY_STATS_FILE, None)
     raise FileNotFoundError(
-        f"no PPO model in folder {str(p)!r}: expected {MANIFEST}, {MODEL_FILE} and {STATS_FILE} "
-        "as written by `train.py train --out FOLDER`"
+        f"no {name.upper()} model in folder {str(p)!r}: expected {MANIFEST}, {MODEL_FILE} and "
+        f"{STATS_FILE} as written by `train.py train --out FOLDER`"
     )
 
 
-def resolve_paths(path, *, allow_pickle: bool = False) -> PolicyFiles:
+def resolve_paths(path, *, allow_pickle: bool = False, algo: str = "ppo") -> PolicyFiles:
     """The :class:`PolicyFiles` of ``path``: a training folder, ``best``, ``checkpoint`` or a
-    model ``.zip`` (its folder's manifest must name it).
+    model ``.zip`` (its folder's manifest must name it). ``algo`` (``"ppo"``, ``"sac"``): the
+    agent the messages name.
 
     Raises
     ------
@@ -310,19 +315,20 @@ def resolve_paths(path, *, allow_pickle: bool = False) -> PolicyFiles:
         A folder of the format before, without ``allow_pickle``.
     """
     with user_input():
+        label = algo.upper()
         if path is None:
             raise ValueError(
-                "the ppo agent needs path=FOLDER (what `train.py train --out FOLDER` wrote) "
-                "or path=MODEL.zip; got path=None (agent spec 'ppo=PATH')"
+                f"the {algo} agent needs path=FOLDER (what `train.py train --out FOLDER` wrote) "
+                f"or path=MODEL.zip; got path=None (agent spec '{algo}=PATH')"
             )
         p = Path(path)
         if p.is_dir():
-            files = _folder_files(p, allow_pickle)
+            files = _folder_files(p, allow_pickle, algo)
         elif p.suffix == ".zip" or p.with_suffix(".zip").is_file():
             model = p if p.suffix == ".zip" else p.with_suffix(".zip")
             if not model.is_file():
-                raise FileNotFoundError(f"PPO model file {str(model)!r} does not exist")
-            files = _folder_files(model.parent, allow_pickle)
+                raise FileNotFoundError(f"{label} model file {str(model)!r} does not exist")
+            files = _folder_files(model.parent, allow_pickle, algo)
             if files.model.name != model.name:
                 raise ValueError(
                     f"the manifest of {str(model.parent)!r} names {files.model.name!r}, not "
@@ -330,11 +336,11 @@ def resolve_paths(path, *, allow_pickle: bool = False) -> PolicyFiles:
                 )
         else:
             raise FileNotFoundError(
-                f"PPO model path {str(p)!r} does not exist: expected a training folder "
+                f"{label} model path {str(p)!r} does not exist: expected a training folder "
                 f"(with {MANIFEST}, {MODEL_FILE} and {STATS_FILE}) or a model .zip"
             )
         if not files.model.is_file():
-            raise FileNotFoundError(f"PPO model file {str(files.model)!r} does not exist")
+            raise FileNotFoundError(f"{label} model file {str(files.model)!r} does not exist")
         if not files.stats.is_file():
             raise FileNotFoundError(
                 f"observation statistics {str(files.stats)!r} not found beside the model "
@@ -392,42 +398,51 @@ def load_stats(path, data: bytes | None = None, *, allow_pickle: bool = False):
         return stats
 
 
-def load_model(path, data: bytes | None = None, *, allow_pickle: bool = False):
-    """The policy in a model zip: rebuilt without pickle (:func:`agents.policy_files.read_policy`)
-    when the zip describes it, or, only with ``allow_pickle``, SB3's ``PPO.load``."""
+def load_model(path, data: bytes | None = None, *, allow_pickle: bool = False, algo: str = "ppo"):
+    """The policy in a model zip: rebuilt without pickle (:func:`agents.policy_files.read_policy`;
+    a PPO or a SAC policy, whichever the zip describes) when the zip describes it, or, only
+    with ``allow_pickle``, SB3's ``PPO.load`` (``algo="sac"``: ``SAC.load``)."""
     with user_input():
         path = Path(path)
         data = path.read_bytes() if data is None else data
-        where = f"the PPO model {str(path)!r}"
+        label = algo.upper()
+        where = f"the {label} model {str(path)!r}"
         if has_description(data, where):
             return read_policy(data, where)
         if not allow_pickle:
-            raise _refuse_pickle(path, "the PPO model (a zip without the policy's description)")
+            raise _refuse_pickle(
+                path, f"the {label} model (a zip without the policy's description)"
+            )
         import io
 
-        from stable_baselines3 import PPO
+        from stable_baselines3 import PPO, SAC
 
         try:
-            return PPO.load(io.BytesIO(data), device="cpu")
+            return {"ppo": PPO, "sac": SAC}[algo].load(io.BytesIO(data), device="cpu")
         except Exception as err:  # zipfile, pickle, torch and KeyError all mean a bad file
             raise ValueError(
                 f"could not load {where}: {type(err).__name__}: {err}. Expected a "
-                "stable-baselines3 PPO .zip; the file may be truncated or corrupted"
+                f"stable-baselines3 {label} .zip; the file may be truncated or corrupted"
             ) from err
 
 
-def load_policy(path, *, allow_pickle: bool = False):
-    """(model, statistics, files) of a policy folder or model zip, the pair checked."""
-    files = resolve_paths(path, allow_pickle=allow_pickle)
+def load_policy(path, *, allow_pickle: bool = False, algo: str = "ppo"):
+    """(model, statistics, files) of a policy folder or model zip, the pair checked. The model
+    is the algorithm the zip describes (its ``algorithm``: ``"ppo"``, ``"sac"``); ``algo`` names
+    the agent in messages and picks SB3's class on the pickle path."""
+    files = resolve_paths(path, allow_pickle=allow_pickle, algo=algo)
     model_bytes, stats_bytes = read_pair(files)
     stats = load_stats(files.stats, stats_bytes, allow_pickle=allow_pickle)
-    return load_model(files.model, model_bytes, allow_pickle=allow_pickle), stats, files
+    model = load_model(files.model, model_bytes, allow_pickle=allow_pickle, algo=algo)
+    return model, stats, files
 
 
 def load_checkpoint(folder, state: dict, *, allow_pickle: bool = False):
     """(statistics, state dicts) of a checkpoint, for a resume: the weights and the optimizer
     state read with ``weights_only`` (a zip of the format before too), the statistics as
-    :func:`load_stats` reads them."""
+    :func:`load_stats` reads them. A SAC checkpoint's entropy coefficient (the zip's
+    ``pytorch_variables.pth``, weights only) comes as the state dicts' ``pytorch_variables``
+    entry, which :func:`agents.resume.restore_model` takes out."""
     with user_input():
         folder = Path(folder)
         files = PolicyFiles(folder / state["model"], folder / state["vecnormalize"], state)
@@ -438,7 +453,12 @@ def load_checkpoint(folder, state: dict, *, allow_pickle: bool = False):
                 )
         model_bytes, stats_bytes = read_pair(files)
         stats = load_stats(files.stats, stats_bytes, allow_pickle=allow_pickle)
-        return stats, read_state_dicts(model_bytes, f"the checkpoint model {str(files.model)!r}")
+        where = f"the checkpoint model {str(files.model)!r}"
+        params = read_state_dicts(model_bytes, where)
+        variables = read_variables(model_bytes, where)
+        if variables:  # SAC's log_ent_coef (PPO has none)
+            params["pytorch_variables"] = variables
+        return stats, params
 
 
 # -- a fresh run in a used folder ------------------------------------------------------------

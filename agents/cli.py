@@ -159,7 +159,7 @@ def _cmd_train(args) -> int:
         total_timesteps=args.total_timesteps,
         seed=args.seed,
         n_envs=args.n_envs,
-        out=args.out,
+        out=args.out or f"runs/{args.agent}",
         hyperparams=args.hyperparams,
         resume=args.resume,
         overwrite=args.overwrite,
@@ -167,6 +167,9 @@ def _cmd_train(args) -> int:
         progress=not args.quiet,
         eval_freq=args.eval_freq,
         randomise=args.randomise,
+        agent=args.agent,
+        base=args.base,
+        authority=args.authority,
     )
     result = train(cfg)
     print(json.dumps({k: v for k, v in result.items() if k != "curve"}, indent=1, default=str))
@@ -183,6 +186,8 @@ def _cmd_compare(args) -> int:
         n_envs=args.n_envs,
         train_seeds=args.train_seeds,
         extra_agents=args.extra_agents,
+        residual=args.residual,
+        residual_timesteps=args.residual_timesteps,
         workers=args.workers,
         address=args.address,
         progress=not args.quiet,
@@ -232,16 +237,32 @@ def _cmd_tune(args) -> int:
         workers=args.workers,
         address=args.address,
         overwrite=args.overwrite,
+        objective=args.objective,
+        pruner=args.pruner,
+        prune_startup=args.prune_startup,
+        rungs=args.rungs,
         progress=not args.quiet,
     )
-    keys = ("agent", "env_id", "randomise", "best_value", "rule_value", "best_params")
-    print(json.dumps({k: record[k] for k in keys}, indent=1))
+    keys = ("agent", "env_id", "randomise", "objective", "best_value", "rule_value")
+    print(json.dumps({k: record[k] for k in (*keys, "best_params")}, indent=1))
     print(
         f"{record['trials']} trials {record['trials_by_status']}, {record['steps_used']} of "
-        f"{record['budget']} env steps; wrote {Path(args.out) / 'tuned.json'} (load it as "
-        f"{args.agent}-tuned={args.out})"
+        f"{record['budget']} env steps; wrote {Path(args.out) / 'tuned.json'} and "
+        f"{Path(args.out) / 'report.md'} (load it as {args.agent}-tuned={args.out})"
     )
     return 0
+
+
+def _count(text: str) -> int:
+    from bauv_env.validation import integer
+
+    return integer("value", _int(text), minimum=0)
+
+
+def _rungs(text: str) -> list[int]:
+    from bauv_env.validation import integer
+
+    return [integer("rung", _int(r), minimum=1) for r in text.split(",") if r.strip()]
 
 
 def _cmd_paper(args) -> int:
@@ -347,8 +368,29 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.set_defaults(func=_cmd_evaluate)
 
-    t = sub.add_parser("train", help="train a PPO baseline")
+    t = sub.add_parser("train", help="train a PPO baseline, or a PPO residual on a classical agent")
     t.add_argument("--env", default=ids[0], choices=ids, metavar="ID")
+    t.add_argument(
+        "--agent",
+        default="ppo",
+        choices=["ppo", "residual-ppo", "sac"],
+        help="ppo (default); residual-ppo: a PPO whose action is added to --base's "
+        "(agents/residual.py), loaded as residual-ppo=OUT; sac: SAC with "
+        "agents/hyperparams/sac.yml, loaded as sac=OUT",
+    )
+    t.add_argument(
+        "--base",
+        default=None,
+        choices=list(scored_agents("classical")),
+        metavar="NAME",
+        help="the residual's classical base agent (default ff-inverse-dynamics)",
+    )
+    t.add_argument(
+        "--authority",
+        type=float,
+        default=None,
+        help="the residual's share of each channel's capacity, in (0, 1] (default 0.25)",
+    )
     t.add_argument(
         "--total-timesteps",
         type=_flag(_positive),
@@ -359,7 +401,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=_flag(_train_seed), default=None, help="default 0 (with --resume: the run's)"
     )
     t.add_argument("--n-envs", type=_flag(_positive), default=None)
-    t.add_argument("--out", type=_flag(_out_folder), default="runs/ppo")
+    t.add_argument(
+        "--out", type=_flag(_out_folder), default=None, help="default runs/<agent> (runs/ppo)"
+    )
     t.add_argument("--hyperparams", default=None, help="YAML keyed by env id (RL Zoo style)")
     t.add_argument(
         "--eval-freq", type=_flag(_positive), default=None, help="env steps between evaluations"
@@ -415,6 +459,20 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="AGENT",
         help="more agents to score beside the classical ones, e.g. pid-tuned=DIR (train.py tune)",
+    )
+    c.add_argument(
+        "--residual",
+        default=None,
+        choices=list(scored_agents("classical")),
+        metavar="BASE",
+        help="also train a residual PPO on this classical agent per training seed, scored as "
+        "residual-ppo (e.g. ff-inverse-dynamics; agents/residual.py)",
+    )
+    c.add_argument(
+        "--residual-timesteps",
+        type=_flag(_positive),
+        default=None,
+        help="each residual run's budget (default: --total-timesteps)",
     )
     _engine_flags(c)
     resume = c.add_mutually_exclusive_group()
@@ -475,13 +533,14 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quiet", action="store_true")
     b.set_defaults(func=_cmd_robustness)
 
-    from .tune import DEFAULT_BATCH, DEFAULT_EPISODES
+    from .tune import DEFAULT_BATCH, DEFAULT_EPISODES, DEFAULT_PRUNE_STARTUP, OBJECTIVES
+    from .tuned import AGENTS as TUNED_AGENTS
 
     u = sub.add_parser(
         "tune",
         help="search a classical agent's design parameters on training episodes (docs/tuning.md)",
     )
-    u.add_argument("--agent", required=True, choices=["pid", "hinf"])
+    u.add_argument("--agent", required=True, choices=list(TUNED_AGENTS))
     u.add_argument("--env", default=ids[0], choices=ids, metavar="ID")
     u.add_argument(
         "--randomise",
@@ -512,6 +571,34 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help=f"trials asked of the sampler at once (default {DEFAULT_BATCH}); the study depends "
         "on it, not on --workers",
+    )
+    u.add_argument(
+        "--objective",
+        default="tracking",
+        choices=list(OBJECTIVES),
+        help="tracking: the tracking-phase ITAE from 30 s (default); whole: the whole run's ITAE",
+    )
+    u.add_argument(
+        "--pruner",
+        default="median",
+        choices=["median", "none"],
+        help="median (default): Optuna's MedianPruner stops a trial after a rung of episodes "
+        "when its running mean is above the completed trials' median; none: no pruning",
+    )
+    u.add_argument(
+        "--prune-startup",
+        type=_flag(_count),
+        default=DEFAULT_PRUNE_STARTUP,
+        metavar="N",
+        help=f"completed trials before any is pruned (default {DEFAULT_PRUNE_STARTUP})",
+    )
+    u.add_argument(
+        "--rungs",
+        type=_flag(_rungs),
+        default=None,
+        metavar="E1,E2",
+        help="episode counts after which the pruner may stop a trial (default 1: after the "
+        "first episode); each is one more rollout for the trials that go on",
     )
     _engine_flags(u)
     u.add_argument("--overwrite", action="store_true", help="replace a study in OUT")

@@ -1,9 +1,12 @@
 """The comparison experiment, ``python train.py compare`` (what ``make run`` does).
 
-:func:`compare` trains one PPO per training seed on BAUV-Lemniscate-v0, then scores the
-registered classical agents (kind ``"classical"`` in :mod:`agents.registry`, each agent once:
+:func:`compare` trains one PPO per training seed on the reference mix (BAUV-ReferenceMix-v0:
+a figure-eight, helix, circle or random smooth path drawn per episode) and, with ``residual``,
+one residual PPO on a classical agent (:mod:`agents.residual`), then scores the registered
+classical agents (kind ``"classical"`` in :mod:`agents.registry`, each agent once:
 :func:`agents.registry.scored_agents` leaves out an alias such as ``feedforward``) and every
-PPO policy on the same evaluation seeds of four envs, and writes a report with interval
+learned policy on the same evaluation seeds of six envs (the figure-eight, the helix and the
+held-out lawnmower, each with and without a current), and writes a report with interval
 estimates over training seeds x evaluation seeds (:mod:`agents.statistics`: interquartile
 mean, 95 % stratified bootstrap intervals, probability of improvement; Agarwal et al. 2021).
 
@@ -21,6 +24,7 @@ Output folder::
     OUT/intervals.png             IQM and interval of each agent, per env id
     OUT/learning_curve.png        every training seed's curve, their IQM and its interval
     OUT/ppo-seed<k>/              training seed k's policy (a copy: evaluate it as ppo=DIR)
+    OUT/residual-seed<k>/         its residual policy (residual-ppo=DIR), with ``residual``
     OUT/manifest.json             seeds, budget, versions, commit, wall times
     OUT/units/                    the engine's store
 """
@@ -52,13 +56,18 @@ __all__ = [
     "LEMNISCATE_IDS",
     "COMPARE_ENV_IDS",
     "TRAIN_ENV_ID",
+    "HELD_OUT_IDS",
     "DEFAULT_TRAIN_SEEDS",
     "STAT_METRICS",
 ]
 
-TRAIN_ENV_ID = "BAUV-Lemniscate-v0"
+#: The learned agents train on references drawn per episode (figure-eights, helices, circles,
+#: random smooth paths: bauv_env.reference_mix), so one policy is asked to track any of them.
+TRAIN_ENV_ID = "BAUV-ReferenceMix-v0"
 LEMNISCATE_IDS = ("BAUV-Lemniscate-v0", "BAUV-LemniscateCurrent-v0")
-COMPARE_ENV_IDS = (*LEMNISCATE_IDS, "BAUV-Helix-v0", "BAUV-HelixCurrent-v0")
+#: The held-out survey pattern: a shape the mix never draws.
+HELD_OUT_IDS = ("BAUV-Lawnmower-v0", "BAUV-LawnmowerCurrent-v0")
+COMPARE_ENV_IDS = (*LEMNISCATE_IDS, "BAUV-Helix-v0", "BAUV-HelixCurrent-v0", *HELD_OUT_IDS)
 DEFAULT_TRAIN_SEEDS = (0, 1, 2)
 #: The metrics given interval estimates: the whole run's ITAE and the tracking phase's.
 STAT_METRICS = ("itae", "itae_track")
@@ -95,12 +104,13 @@ def _order(item):
     return -1 if seed is None else seed
 
 
-def statistics(records, agents, env_ids, seeds, learned="ppo", reps=BOOTSTRAP_REPS) -> dict:
+def statistics(records, agents, env_ids, seeds, learned=("ppo",), reps=BOOTSTRAP_REPS) -> dict:
     """Per metric, env id and agent: the interval estimates over (training seeds x evaluation
-    seeds) (:func:`agents.statistics.interval_estimates`), and the probability that the
-    learned agent improves on each other agent (:func:`~agents.statistics.
-    probability_of_improvement`). A cell with an episode that has no value (the tracking phase
-    of an episode that ended before it) gets no interval: ``{"missing": n}``."""
+    seeds) (:func:`agents.statistics.interval_estimates`), and the probability that each
+    learned agent (``learned``: names, or one name) improves on each other agent
+    (:func:`~agents.statistics.probability_of_improvement`, as ``"<name>_improves_on"``). A
+    cell with an episode that has no value (the tracking phase of an episode that ended before
+    it) gets no interval: ``{"missing": n}``."""
     from .statistics import interval_estimates, probability_of_improvement
 
     out = {}
@@ -118,16 +128,18 @@ def statistics(records, agents, env_ids, seeds, learned="ppo", reps=BOOTSTRAP_RE
                     complete[a] = m
             est = interval_estimates(complete, reps=reps, seed=0) if complete else {}
             cell.update(est)
-            if learned in complete:
+            for name in [learned] if isinstance(learned, str) else learned:
+                if name not in complete:
+                    continue
                 poi = {}
                 for other in complete:
-                    if other == learned:
+                    if other == name:
                         continue
                     p, (low, high) = probability_of_improvement(
-                        complete[learned], complete[other], reps=reps, seed=0
+                        complete[name], complete[other], reps=reps, seed=0
                     )
                     poi[other] = {"p": p, "interval": (low, high)}
-                cell[f"{learned}_improves_on"] = poi
+                cell[f"{name}_improves_on"] = poi
             per_metric[env_id] = cell
         out[key] = per_metric
     return out
@@ -172,6 +184,7 @@ def _check(out, seeds, train_seeds, resume, overwrite):
             (out / UNITS_DIR).exists()
             or any((out / f).exists() for f in REPORT_FILES)
             or any(out.glob("ppo-seed*"))
+            or any(out.glob("residual-seed*"))
         )
         if previous and not (resume or overwrite):
             raise ValueError(
@@ -195,7 +208,7 @@ def _check_extra(extra_agents) -> list[str]:
         if not extra:
             return []
         names = [spec.partition("=")[0] for spec in extra]
-        taken = {*agent_names(kind="classical"), "ppo"}  # aliases too: the same agent
+        taken = {*agent_names(kind="classical"), "ppo", "residual-ppo"}  # aliases: the same
         for name in names:
             if name in taken:
                 raise ValueError(
@@ -218,14 +231,17 @@ def compare(
     n_envs: int | None = None,
     train_seeds=DEFAULT_TRAIN_SEEDS,
     extra_agents=(),
+    residual: str | None = None,
+    residual_timesteps: int | None = None,
     workers: int | None = None,
     address: str | None = None,
     progress: bool = True,
     resume: bool = False,
     overwrite: bool = False,
 ) -> str:
-    """Train PPO on BAUV-Lemniscate-v0 for each training seed, score it with the classical
-    agents, and write the report with interval estimates.
+    """Train PPO on the reference mix (:data:`TRAIN_ENV_ID`) for each training seed (and a
+    residual PPO with ``residual``), score them with the classical agents on
+    :data:`COMPARE_ENV_IDS`, and write the report with interval estimates.
 
     Parameters
     ----------
@@ -241,6 +257,13 @@ def compare(
         More agents to score beside the classical ones, as specs (``"pid-tuned=DIR"``, a
         study of ``train.py tune``): each is one run, and the report gives PPO's probability
         of improving on it. The names must differ from the classical agents' and ``ppo``.
+    residual : str or None
+        A classical agent's name: also train a residual PPO on it (:mod:`agents.residual`,
+        the default authority) for each training seed, scored as ``residual-ppo``, with its
+        probability of improving on every other agent. None: PPO alone.
+    residual_timesteps : int or None
+        Each residual run's budget (None: ``total_timesteps``). The residual starts from its
+        base agent, so it may need less than PPO starting from nothing.
     workers, address
         The engine (:func:`agents.engine.run_units`): 1 in-process, N > 1 (None: one per CPU)
         on a local Ray instance, ``address`` a Ray cluster to join.
@@ -259,6 +282,13 @@ def compare(
     """
     seeds, train_seeds = _check(out, seeds, train_seeds, resume, overwrite)
     extra = _check_extra(extra_agents)
+    if residual is not None:
+        from .residual import DEFAULT_AUTHORITY, check_residual
+
+        with user_input():
+            residual = check_residual({"base": residual, "authority": DEFAULT_AUTHORITY})
+            if residual_timesteps is not None:
+                integer("residual_timesteps", residual_timesteps, minimum=1)
     from .compare_report import _itae_table, _plot_curves, _plot_intervals, _report
     from .engine import Unit, remove_store, run_units
     from .hyperparams import load_hyperparams
@@ -292,7 +322,17 @@ def compare(
         )
         for s in train_seeds
     ]
-    trained = run_units(train_units, store, workers=workers, address=address, progress=progress)
+    if residual is not None:  # PPO's run with residual-ppo.yml's changes and its base agent
+        from .residual import residual_overrides
+
+        budget = residual_timesteps or train_units[0].config["total_timesteps"]
+        residual_hp = json.loads(json.dumps({**hp, **residual_overrides(), "residual": residual}))
+        train_units += [
+            Unit("train", {**unit.config, "total_timesteps": budget, "hyperparams": residual_hp})
+            for unit in train_units
+        ]
+    results = run_units(train_units, store, workers=workers, address=address, progress=progress)
+    trained, trained_residual = results[: len(train_seeds)], results[len(train_seeds) :]
     t_train = time.perf_counter() - t0
     classical = list(scored_agents("classical"))
     batch = min(len(seeds), MAX_BATCH_SIZE)
@@ -304,31 +344,34 @@ def compare(
         )
         for a in extra
     ]
-    eval_units += [
-        Unit("evaluate", {"agents": [f"ppo={t['policy']}"], **eval_config}) for t in trained
-    ]
+    learned_specs = [f"ppo={t['policy']}" for t in trained]
+    learned_specs += [f"residual-ppo={t['policy']}" for t in trained_residual]
+    eval_units += [Unit("evaluate", {"agents": [spec], **eval_config}) for spec in learned_specs]
     evaluated = run_units(eval_units, store, workers=workers, address=address, progress=progress)
     t_eval = time.perf_counter() - t0 - t_train
     records = []
     for unit, result in zip(eval_units, evaluated, strict=True):
         spec = unit.config["agents"][0]
         train_seed = None  # the run: PPO's training seed, an extra agent's index among its own
-        if spec.startswith("ppo="):
-            train_seed = train_seeds[[f"ppo={t['policy']}" for t in trained].index(spec)]
+        if spec in learned_specs:
+            train_seed = train_seeds[learned_specs.index(spec) % len(train_seeds)]
         elif spec in extra:
             name = spec.partition("=")[0]
             same = [e for e in extra if e.partition("=")[0] == name]
             train_seed = same.index(spec) if len(same) > 1 else None
         for r in result["records"]:
             records.append({**r, "train_seed": train_seed})
-    for s, t in zip(train_seeds, trained, strict=True):  # a copy a user can find and evaluate
-        dest = out / f"ppo-seed{s}"
-        shutil.rmtree(dest, ignore_errors=True)
-        shutil.copytree(
-            store / t["policy"], dest, ignore=shutil.ignore_patterns("tb", "checkpoint")
-        )
-    names = [*classical, *dict.fromkeys(spec.partition("=")[0] for spec in extra), "ppo"]
-    stats = statistics(records, names, list(COMPARE_ENV_IDS), seeds)
+    copies = [("ppo", trained), ("residual", trained_residual)]
+    for prefix, runs in copies:  # a copy a user can find and evaluate
+        for s, t in zip(train_seeds, runs, strict=False):
+            dest = out / f"{prefix}-seed{s}"
+            shutil.rmtree(dest, ignore_errors=True)
+            shutil.copytree(
+                store / t["policy"], dest, ignore=shutil.ignore_patterns("tb", "checkpoint")
+            )
+    learned = ["ppo", *(["residual-ppo"] if residual is not None else [])]
+    names = [*classical, *dict.fromkeys(spec.partition("=")[0] for spec in extra), *learned]
+    stats = statistics(records, names, list(COMPARE_ENV_IDS), seeds, learned=learned)
     t_stats = time.perf_counter() - t0 - t_train - t_eval
     _write_records(out, records)
     atomic_write_text(out / "statistics.json", json.dumps(stats, indent=1, default=_json_default))
@@ -339,11 +382,23 @@ def compare(
         if t["curve"]
     }
     _, means = _itae_table(records, names, list(COMPARE_ENV_IDS))
-    baselines = {("pid", e): means[("pid", e)] for e in LEMNISCATE_IDS if ("pid", e) in means}
+    # the PID's ITAE beside the learning curves, where the curves score an env compare scores
+    curve_ids = [e for e in hp["eval_env_ids"] if e in COMPARE_ENV_IDS]
+    baselines = {("pid", e): means[("pid", e)] for e in curve_ids if ("pid", e) in means}
     if curves:
         _plot_curves(out / "learning_curve.png", curves, baselines)
     text = _report(
-        stats, records, names, names[:-1], seeds, train_seeds, trained, hp, t_train, t_eval
+        stats,
+        records,
+        names,
+        [n for n in names if n not in learned],
+        seeds,
+        train_seeds,
+        trained,
+        hp,
+        t_train,
+        t_eval,
+        residual=None if residual is None else (residual, trained_residual),
     )
     man = run_manifest(
         {
@@ -357,8 +412,12 @@ def compare(
             "address": address,
             "agents": names,
             "units": [u.key for u in train_units + eval_units],
+            "residual": residual,
             "weights_sha256": {
                 s: t["weights_sha256"] for s, t in zip(train_seeds, trained, strict=True)
+            },
+            "residual_weights_sha256": {
+                s: t["weights_sha256"] for s, t in zip(train_seeds, trained_residual, strict=False)
             },
             "bootstrap_reps": BOOTSTRAP_REPS,
         }

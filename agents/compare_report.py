@@ -12,7 +12,6 @@ from bauv_env.tracking_phase import ACQUISITION_THRESHOLD, TRACK_START
 from .compare import (
     BOOTSTRAP_REPS,
     COMPARE_ENV_IDS,
-    LEMNISCATE_IDS,
     STAT_METRICS,
     TRAIN_ENV_ID,
 )
@@ -151,45 +150,101 @@ def _save(fig, path: Path) -> None:
     plt.close(fig)
 
 
-def _report(stats, records, names, classical, seeds, train_seeds, trained, hp, t_train, t_eval):
+def _minutes(trained_run) -> str:
+    return f"{trained_run['history']['total_wall_time_s'] / 60:.1f}"
+
+
+def _verdict(stats, env_id, key, learned, other, n_runs, n_seeds) -> str:
+    """One line: did ``learned`` beat ``other`` on ``key`` in ``env_id`` (the whole interval of
+    P(learned improves) above 0.5), not, or are they not separated."""
+    a, b = stats[key][env_id].get(learned, {}), stats[key][env_id].get(other, {})
+    poi = stats[key][env_id].get(f"{learned}_improves_on", {}).get(other)
+    if "iqm" not in a or "iqm" not in b or poi is None:
+        return f"{env_id}: no interval (episodes without the value)"
+    lo, hi = poi["interval"]
+    if lo > 0.5:
+        word = f"{learned} beat {other}"
+    elif hi < 0.5:
+        word = f"{learned} did not beat {other} ({other} better)"
+    else:
+        word = f"{learned} and {other} not separated"
+    return (
+        f"{env_id}: {word}: IQM {a['iqm']:.4g} vs {b['iqm']:.4g} m s², P({learned} better) = "
+        f"{poi['p']:.2f} [{lo:.2f}, {hi:.2f}] over {n_runs} training seeds x {n_seeds} "
+        "evaluation seeds"
+    )
+
+
+def _report(
+    stats,
+    records,
+    names,
+    classical,
+    seeds,
+    train_seeds,
+    trained,
+    hp,
+    t_train,
+    t_eval,
+    residual=None,
+):
     env_ids = list(COMPARE_ENV_IDS)
     n_runs = len(train_seeds)
+    learned = [n for n in names if n not in classical]
 
     def runs_label(agent, runs):
-        if agent == "ppo":
+        if agent in learned:
             return f"{n_runs} seeds"
         n = max(runs) if runs else 1
         return f"{n} runs" if n > 1 else "1 (deterministic)"
 
-    verdicts = []
-    for env_id in LEMNISCATE_IDS:
-        ppo, pid = stats["itae"][env_id].get("ppo", {}), stats["itae"][env_id].get("pid", {})
-        poi = stats["itae"][env_id].get("ppo_improves_on", {}).get("pid")
-        if "iqm" not in ppo or "iqm" not in pid or poi is None:
-            verdicts.append(f"{env_id}: no interval (episodes without an ITAE)")
-            continue
-        lo, hi = poi["interval"]
-        if lo > 0.5:
-            word = "PPO beat PID"
-        elif hi < 0.5:
-            word = "PPO did not beat PID (PID better)"
-        else:
-            word = "PPO and PID not separated"
-        verdicts.append(
-            f"{env_id}: {word} on ITAE: IQM {ppo['iqm']:.4g} vs {pid['iqm']:.4g} m s², "
-            f"P(PPO better) = {poi['p']:.2f} [{lo:.2f}, {hi:.2f}] over {n_runs} training seeds "
-            f"x {len(seeds)} evaluation seeds"
-        )
+    phases = (("itae", "whole run"), ("itae_track", f"from {TRACK_START:g} s"))
+    verdicts = [
+        f"{label}: " + _verdict(stats, e, key, "ppo", "pid", n_runs, len(seeds))
+        for key, label in phases
+        for e in env_ids
+    ]
+    residual_lines = []
+    if residual is not None:
+        spec, runs = residual
+        base = spec["base"]
+        residual_lines = [
+            "",
+            f"## The residual on {base} (residual-ppo)",
+            "",
+            f"A PPO trained on the same task whose action, times {spec['authority']:g} of each "
+            f"channel's capacity, is added to {base}'s (agents/residual.py); "
+            f"{runs[0]['num_timesteps']} env steps per training seed "
+            f"({', '.join(_minutes(t) for t in runs)} min "
+            "per run). Verdicts on its base agent (ITAE, lower is better):",
+            "",
+            *[
+                f"- {label}: " + _verdict(stats, e, key, "residual-ppo", base, n_runs, len(seeds))
+                for key, label in phases[::-1]
+                for e in env_ids
+            ],
+            "",
+            f"P(residual-ppo improves on each agent), from {TRACK_START:g} s:",
+            "",
+            _poi_table(stats["itae_track"], [*classical, "ppo"], env_ids, learned="residual-ppo"),
+            "",
+            "Whole run:",
+            "",
+            _poi_table(stats["itae"], [*classical, "ppo"], env_ids, learned="residual-ppo"),
+        ]
     steps = [t["num_timesteps"] for t in trained]
     walls = [t["history"]["total_wall_time_s"] for t in trained]
     acq_table, _ = _itae_table(records, names, env_ids, key="acquisition_time")
     lines = [
         "# PPO against the classical agents",
         "",
-        f"PPO trained on {TRAIN_ENV_ID}, {n_runs} training seeds ({train_seeds}), "
+        f"PPO trained on {TRAIN_ENV_ID} (a reference drawn per episode: figure-eights, "
+        f"helices, circles, random smooth paths; the lawnmower is never drawn), {n_runs} "
+        f"training seeds ({train_seeds}), "
         f"{steps[0]} env steps each ({', '.join(f'{w / 60:.1f}' for w in walls)} min per run); "
         f"training took {t_train / 60:.1f} min of wall time, the evaluation of "
-        f"{len(names) - 1} classical agents and {n_runs} PPO policies x {len(env_ids)} envs x "
+        f"{len(classical)} classical agents and {n_runs * len(learned)} learned policies x "
+        f"{len(env_ids)} envs x "
         f"{len(seeds)} evaluation seeds {t_eval:.0f} s. Evaluation seeds {seeds}; training "
         "never saw them (its envs reset from seeds 10 000 000 + 1000 x seed + i, its learning "
         "curve evaluates seeds 1000+).",
@@ -232,6 +287,7 @@ def _report(stats, records, names, classical, seeds, train_seeds, trained, hp, t
         f"From {TRACK_START:g} s:",
         "",
         _poi_table(stats["itae_track"], classical, env_ids),
+        *residual_lines,
         "",
         f"## Acquisition time (s): the error below {ACQUISITION_THRESHOLD:g} m to the end",
         "",

@@ -58,7 +58,8 @@ def check_evaluation(
             elif entry.needs_path:
                 from .checkpoints import load_policy
 
-                load_policy(options.get("path"), allow_pickle=allow_pickle)
+                algo = "sac" if name == "sac" else "ppo"  # the residual's policy is a PPO
+                load_policy(options.get("path"), allow_pickle=allow_pickle, algo=algo)
             elif isinstance(spec, str) and "path" in options:
                 raise ValueError(f"agent {name!r} takes no path, got {spec!r}")
         for env_id in env_ids:  # the env's own checks of its keyword arguments

@@ -8,17 +8,21 @@ and reads the project's files without unpickling anything:
   every float written with ``repr`` (which round-trips a double), the arrays with their
   shape and dtype, so that a loaded copy normalises observations and rewards bit for bit as
   the saved one did (tested);
-* **policy**: SB3's own zip (``PPO.load`` still reads it) with one more member,
+* **policy**: SB3's own zip (``PPO.load`` / ``SAC.load`` still read it) with one more member,
   ``bauv-policy.json`` (:func:`model_zip_bytes`): the policy class, the spaces, the policy
-  keyword arguments and the action repeat, as JSON. :func:`read_policy` rebuilds the
-  ``ActorCriticPolicy`` from that description and loads the ``policy.pth`` member with
+  keyword arguments and the action repeat, as JSON. :func:`read_policy` rebuilds the policy
+  from that description and loads the ``policy.pth`` member with
   ``torch.load(..., weights_only=True)``: the ``data`` member is never read.
-  :func:`read_state_dicts` gives every ``.pth`` state dict the same way (for a resume).
+  :func:`read_state_dicts` gives every ``.pth`` state dict the same way (for a resume), and
+  :func:`read_variables` the ``pytorch_variables.pth`` tensors (SAC's entropy coefficient).
 
-Only what can be described in JSON is rebuilt: the policy class ``ActorCriticPolicy`` (SB3's
-``MlpPolicy``), Box spaces, and policy keyword arguments whose values are JSON or one of the
-classes in :data:`CLASSES`. A model trained with anything else is saved without the
-description and can be loaded only through SB3's pickle path (``allow_pickle``).
+Only what can be described in JSON is rebuilt: the policy classes of :data:`POLICY_CLASSES`
+(PPO's ``ActorCriticPolicy`` and SAC's ``SACPolicy``, SB3's ``MlpPolicy`` of each; the
+description's ``policy_class`` names the algorithm, :data:`ALGORITHMS`; for SAC the whole
+policy, actor, critics and target critics, is loaded, strictly), Box spaces, and policy keyword
+arguments whose values are JSON or one of the classes in :data:`CLASSES`. A model trained with
+anything else is saved without the description and can be loaded only through SB3's pickle
+path (``allow_pickle``).
 Every reader raises ValueError naming the file and what is wrong with it.
 """
 
@@ -38,6 +42,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import VecNormalize
+from stable_baselines3.sac.policies import SACPolicy
 
 __all__ = [
     "POLICY_MEMBER",
@@ -52,13 +57,20 @@ __all__ = [
     "has_description",
     "read_policy",
     "read_state_dicts",
+    "read_variables",
     "SavedPolicy",
+    "POLICY_CLASSES",
+    "ALGORITHMS",
 ]
 
 POLICY_MEMBER = "bauv-policy.json"  # the description, one more member of SB3's zip
 POLICY_FORMAT = "bauv-policy/1"
 STATS_FORMAT = "bauv-vecnormalize/1"
 _POLICY_CLASS = "stable_baselines3.common.policies.ActorCriticPolicy"
+_SAC_POLICY_CLASS = "stable_baselines3.sac.policies.SACPolicy"
+# The policy classes a description may name, and the algorithm each one is the policy of.
+POLICY_CLASSES = {_POLICY_CLASS: ActorCriticPolicy, _SAC_POLICY_CLASS: SACPolicy}
+ALGORITHMS = {_POLICY_CLASS: "ppo", _SAC_POLICY_CLASS: "sac"}
 # The classes a policy's keyword arguments may name (by these names in the description).
 CLASSES = {
     "activation_fn": {
@@ -253,12 +265,13 @@ def _box_from(d, where: str) -> spaces.Box:
 def policy_description(model) -> dict | None:
     """The JSON description of ``model``'s policy, or None where JSON cannot describe it."""
     cls = model.policy_class
-    if f"{cls.__module__}.{cls.__qualname__}" != _POLICY_CLASS:
+    name = f"{cls.__module__}.{cls.__qualname__}"
+    if name not in POLICY_CLASSES:
         return None
     obs, act = _box(model.observation_space), _box(model.action_space)
     kwargs = {}
     for key, value in dict(model.policy_kwargs or {}).items():
-        if key == "device":
+        if key in ("device", "use_sde"):  # use_sde: its own key (SAC keeps it in policy_kwargs)
             continue
         if key in CLASSES:
             names = [n for n, c in CLASSES[key].items() if c is value]
@@ -272,13 +285,15 @@ def policy_description(model) -> dict | None:
         return None
     return {
         "format": POLICY_FORMAT,
-        "policy_class": _POLICY_CLASS,
+        "policy_class": name,
         "observation_space": obs,
         "action_space": act,
         "policy_kwargs": kwargs,
         "use_sde": bool(model.use_sde),
         "action_repeat": int(getattr(model, "action_repeat", 1) or 1),
         "num_timesteps": int(model.num_timesteps),
+        # a residual policy's base agent and authority (agents.residual); absent for PPO
+        **({"residual": dict(model.residual)} if getattr(model, "residual", None) else {}),
     }
 
 
@@ -337,6 +352,26 @@ def read_state_dicts(data: bytes, where: str) -> dict:
     return params
 
 
+def read_variables(data: bytes, where: str) -> dict:
+    """The ``pytorch_variables.pth`` tensors of a model zip (SAC's ``log_ent_coef`` or
+    ``ent_coef_tensor``; PPO's is empty), read with ``weights_only``; {} without the member."""
+    with _archive(data, where) as archive:
+        if "pytorch_variables.pth" not in archive.namelist():
+            return {}
+        try:
+            with archive.open("pytorch_variables.pth") as f:
+                variables = torch.load(io.BytesIO(f.read()), map_location="cpu", weights_only=True)
+        except Exception as err:  # zlib, a truncated member, a refused (unsafe) object
+            raise _bad(
+                where, f"member pytorch_variables.pth is unreadable ({type(err).__name__}: {err})"
+            ) from err
+    if not isinstance(variables, dict) or not all(
+        isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in variables.items()
+    ):
+        raise _bad(where, "member pytorch_variables.pth must map names to tensors")
+    return variables
+
+
 def _layers(net_arch, where: str) -> None:
     """A net_arch of at most 16 layers of 1..65536 units (the policy is built before its
     weights are loaded: a described size must not allocate without bound)."""
@@ -355,6 +390,9 @@ def _kwargs_from(d, where: str) -> dict:
     kwargs = dict(d)
     if kwargs.get("net_arch") is not None:
         _layers(kwargs["net_arch"], where)
+    critics = kwargs.get("n_critics")
+    if critics is not None and not (type(critics) is int and 1 <= critics <= 16):
+        raise _bad(where, f"n_critics must be an int 1..16, got {critics!r}")
     for key, table in CLASSES.items():
         if key in kwargs:
             if kwargs[key] not in table:
@@ -364,18 +402,22 @@ def _kwargs_from(d, where: str) -> dict:
 
 
 class SavedPolicy:
-    """A policy loaded without pickle: what :class:`agents.ppo.PPOAgent` needs of a model.
+    """A policy loaded without pickle: what :class:`agents.learned.LearnedAgent` needs of a
+    model.
 
     ``predict`` is SB3's ``BaseAlgorithm.predict``, which is the policy's (the same actions,
-    bit for bit, as the model ``PPO.load`` gives).
+    bit for bit, as the model ``PPO.load`` or ``SAC.load`` gives). ``algorithm``: ``"ppo"`` or
+    ``"sac"``, from the described policy class.
     """
 
-    def __init__(self, policy: ActorCriticPolicy, description: dict):
+    def __init__(self, policy, description: dict):
         self.policy = policy
+        self.algorithm = ALGORITHMS[description["policy_class"]]
         self.observation_space = policy.observation_space
         self.action_space = policy.action_space
         self.action_repeat = int(description["action_repeat"])
         self.num_timesteps = int(description.get("num_timesteps", 0))
+        self.residual = description.get("residual")  # agents.residual's spec, or None
 
     def predict(self, observation, state=None, episode_start=None, deterministic=False):
         return self.policy.predict(observation, state, episode_start, deterministic)
@@ -398,21 +440,33 @@ def read_policy(data: bytes, where: str) -> SavedPolicy:
     if not isinstance(d, dict) or d.get("format") != POLICY_FORMAT:
         got = d.get("format") if isinstance(d, dict) else d
         raise _bad(where, f"{POLICY_MEMBER} must have format {POLICY_FORMAT!r}, got {got!r:.80}")
-    if d.get("policy_class") != _POLICY_CLASS:
-        raise _bad(where, f"policy class {d.get('policy_class')!r} is not {_POLICY_CLASS}")
+    if d.get("policy_class") not in POLICY_CLASSES:
+        raise _bad(
+            where,
+            f"policy class {d.get('policy_class')!r} is not one of {sorted(POLICY_CLASSES)}",
+        )
+    cls = POLICY_CLASSES[d["policy_class"]]
     repeat = d.get("action_repeat")
     if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
         raise _bad(where, f"action_repeat must be an int >= 1, got {repeat!r}")
+    if "residual" in d:
+        from .residual import check_residual
+
+        try:
+            d["residual"] = check_residual(d["residual"])
+        except (TypeError, ValueError) as err:
+            raise _bad(where, f"residual: {err}") from err
     if not isinstance(d.get("use_sde"), bool):
         raise _bad(where, f"use_sde must be true or false, got {d.get('use_sde')!r}")
     obs = _box_from(d.get("observation_space"), f"{where}: observation_space")
     act = _box_from(d.get("action_space"), f"{where}: action_space")
     kwargs = _kwargs_from(d.get("policy_kwargs"), where)
+    kwargs.pop("use_sde", None)  # the description's own use_sde is the one
     weights = read_state_dicts(data, where)["policy"]
     try:
         # its initialisation draws from torch's global RNG: leave the caller's stream alone
         with torch.random.fork_rng(devices=[]):
-            policy = ActorCriticPolicy(obs, act, lambda _: 0.0, use_sde=d["use_sde"], **kwargs)
+            policy = cls(obs, act, lambda _: 0.0, use_sde=d["use_sde"], **kwargs)
         policy.load_state_dict(weights, strict=True)
     except Exception as err:  # whatever the described arguments make the constructor raise
         raise _bad(

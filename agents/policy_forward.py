@@ -27,8 +27,9 @@ Activations are applied elementwise in float32 by numpy, whose tanh gives the sa
 an element wherever it sits in an array (tested). Only ``tanh`` and ``relu`` are known
 (:data:`ACTIVATIONS`); a caller with another activation keeps its own path.
 
-numpy only: the weights are handed over as arrays (:meth:`agents.ppo.PPOAgent` reads them
-from the SB3 policy).
+numpy only: the weights are handed over as arrays (:class:`agents.learned.LearnedAgent` reads
+them from the SB3 policy). :class:`SquashedMLP` is SAC's deterministic action on top: the tanh
+of the actor's mean and SB3's rescaling to the action space, both elementwise in float32.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import math
 
 import numpy as np
 
-__all__ = ["ACTIVATIONS", "ExactDense", "ExactMLP"]
+__all__ = ["ACTIVATIONS", "ExactDense", "ExactMLP", "SquashedMLP"]
 
 #: Elementwise activations by name, on float32 arrays.
 ACTIVATIONS = {
@@ -141,3 +142,39 @@ class ExactMLP:
             if i < last:
                 y = self._act(y)
         return y
+
+
+class SquashedMLP:
+    """SAC's deterministic action: ``unscale(tanh(mu(x)))``, each row as it would be alone.
+
+    ``mu`` is an :class:`ExactMLP` (the actor's hidden layers and its ``mu`` layer); the tanh
+    and the rescaling from [-1, 1] to [low, high] are elementwise float32 operations, written
+    as SB3's ``BasePolicy.unscale_action`` writes them (``low + 0.5 (a + 1) (high - low)``), so
+    a row's action depends on that row alone.
+
+    Parameters
+    ----------
+    mlp : ExactMLP
+        The actor's mean (before the tanh).
+    low, high : array_like, float32
+        The action space's bounds.
+    """
+
+    def __init__(self, mlp: ExactMLP, low, high):
+        self.mlp = mlp
+        self.low = np.asarray(low, dtype=np.float32)
+        self.high = np.asarray(high, dtype=np.float32)
+        if self.low.shape != (mlp.layers[-1].shape[0],) or self.high.shape != self.low.shape:
+            raise ValueError(
+                f"the action bounds must have shape ({mlp.layers[-1].shape[0]},), got "
+                f"{self.low.shape} and {self.high.shape}"
+            )
+
+    @property
+    def in_features(self) -> int:
+        return self.mlp.in_features
+
+    def __call__(self, x) -> np.ndarray:
+        """The actions (N, out) float32 of a batch (N, in) of float32 inputs."""
+        squashed = np.tanh(self.mlp(x))
+        return self.low + (np.float32(0.5) * (squashed + np.float32(1.0)) * (self.high - self.low))

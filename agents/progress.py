@@ -38,11 +38,13 @@ class Progress:
     Parameters
     ----------
     total : int
-        Units of work in the job.
+        Units of work in the job, in the unit the job's budget counts (a training run: control
+        steps, up to the step it ends at, see :func:`agents.hyperparams.steps_run`).
     desc : str
         What the job is (the line's first word).
     unit : str
-        What a unit is ("steps", "episodes").
+        What a unit is ("steps": control steps of dt = 0.05 s, whatever the action repeat;
+        "episodes").
     enabled : bool
         False: show nothing.
     stream : file, optional
@@ -91,6 +93,15 @@ class Progress:
         self.done = done
         if self.enabled and self._bar is None and self._clock() - self._last >= self.interval:
             self._line()
+
+    def message(self, text: str) -> None:
+        """Print ``text`` once, on a line of its own (above the bar on a terminal)."""
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.write(text, file=self.stream)
+        else:
+            print(text, file=self.stream, flush=True)
 
     def note(self, text: str) -> None:
         """What the job is doing or found last (shown after the figures)."""

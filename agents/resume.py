@@ -1,8 +1,10 @@
 """Continuing a training run from its checkpoint: what ``train(resume=True)`` restores.
 
-:func:`restore_model` puts a checkpoint's weights, optimizer state and counters into a PPO
-built from the run's hyperparameters (the state dicts are read with ``weights_only``; nothing
-is unpickled), so that a resumed run trains on as the model ``PPO.load`` would give (tested).
+:func:`restore_model` puts a checkpoint's weights, optimizer state and counters into a PPO (or
+SAC) built from the run's hyperparameters (the state dicts are read with ``weights_only``;
+nothing is unpickled), so that a resumed run trains on as the model ``PPO.load`` would give
+(tested). A SAC checkpoint holds no replay buffer: what a resumed SAC run does about it is
+:mod:`agents.training`'s (``_refill``).
 :func:`finished_run` is the resume of a run that has its budget: nothing to train, and its
 final policy written from the checkpoint where it is missing or is not the checkpoint's (a kill
 between the last checkpoint and the final copy).
@@ -48,11 +50,23 @@ def run_paths(out: Path) -> dict:
 
 
 def restore_model(model, params: dict, state: dict, where: str) -> None:
-    """Put a checkpoint's state dicts (``policy``, ``policy.optimizer``) and counters (steps,
-    updates, recent training episodes) into ``model``, a new PPO of the run's settings."""
+    """Put a checkpoint's state dicts (``policy``, ``policy.optimizer``; SAC's ``actor.optimizer``,
+    ``critic.optimizer``, ``ent_coef_optimizer`` and its ``pytorch_variables``, the entropy
+    coefficient) and counters (steps, updates, recent training episodes) into ``model``, a new
+    PPO or SAC of the run's settings."""
     with user_input():
+        params = dict(params)
+        variables = params.pop("pytorch_variables", {})
         try:
             model.set_parameters(params, exact_match=True, device="cpu")
+            _, names = model._get_torch_save_params()
+            if set(variables) != set(names):
+                raise KeyError(f"pytorch_variables {sorted(variables)}, expected {sorted(names)}")
+            for name in names:  # as SB3's load sets them: the optimizers keep their parameter
+                target = getattr(model, name)
+                if target.shape != variables[name].shape:
+                    raise ValueError(f"{name} has shape {tuple(variables[name].shape)}")
+                target.data = variables[name].data.to(target.dtype)
         except (ValueError, RuntimeError, KeyError, TypeError) as err:
             raise ValueError(
                 f"the checkpoint model {where} does not fit the run's hyperparameters "

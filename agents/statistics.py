@@ -13,17 +13,22 @@ Agarwal et al. give the estimators and intervals that hold up with few runs.
 
 Reference: R. Agarwal, M. Schwarzer, P. S. Castro, A. Courville, M. G. Bellemare, "Deep
 reinforcement learning at the edge of the statistical precipice", NeurIPS 2021, and its
-package ``rliable`` (https://github.com/google-research/rliable), which computes everything
-here: ``rliable.library.get_interval_estimates`` and its stratified bootstraps, and
-``rliable.metrics``.
+package ``rliable`` 1.2.0 (https://github.com/google-research/rliable). The estimators and the
+procedure are rliable's: ``rliable.metrics`` (the aggregates, the probability of improvement)
+and ``rliable.library.get_interval_estimates`` (its stratified bootstraps, run by arch's
+``conf_int``). What runs here is, except in :func:`plot_seed_curves` (which calls rliable),
+a vectorised reproduction of that procedure in numpy (see "The bootstrap" below), because
+rliable's evaluates the statistic resample by resample in Python (milliseconds each, minutes
+for a comparison); ``tests/test_statistics.py`` keeps rliable's route as the reference and
+checks that the two give the same numbers (in practice bit for bit).
 
 Definitions. Scores are an array of shape (runs, tasks): a run is a training seed (a
 deterministic classical agent has one), a task an evaluation seed, one episode under common
 random numbers (every agent meets the same current realisation and start on a given
 evaluation seed). Our metrics (ITAE etc.) are errors: lower is better; rliable assumes higher.
 
-- mean: the mean over tasks of the per-task mean over runs (``aggregate_mean``): the mean of
-  all runs × tasks scores.
+- mean: the mean over tasks of the per-task mean over runs (rliable's ``aggregate_mean``): the
+  mean of all runs × tasks scores.
 - IQM, interquartile mean: the 25 % trimmed mean of all runs × tasks scores pooled
   (``aggregate_iqm`` = ``scipy.stats.trim_mean(scores, 0.25, axis=None)``): the mean of the
   middle half, robust to a few diverged episodes yet less noisy than the median.
@@ -31,27 +36,35 @@ evaluation seed). Our metrics (ITAE etc.) are errors: lower is better; rliable a
   median of the pooled scores).
 - probability of improvement P(X > Y): for each task, the Mann–Whitney probability over runs
   that a run of X does better than a run of Y, a tie counting one half, averaged over tasks
-  (``metrics.probability_of_improvement``). "Better" is "smaller" by default here.
+  (rliable's ``metrics.probability_of_improvement``, computed here by counting the pairs).
+  "Better" is "smaller" by default here.
 - intervals: percentile bootstrap intervals (the ``percentile`` method), stratified: runs are
   resampled within each task, and the tasks themselves are resampled (``task_bootstrap=True``,
   see :func:`interval_estimates` for why).
 
 The bootstrap and reproducibility. rliable 1.2.0 draws its resampling indices from numpy's
 legacy global generator (``np.random.choice`` in ``StratifiedBootstrap.update_indices``), not
-from the ``random_state`` it is given, which only arch's own (overridden) draws would use. So
-each call here seeds the global generator with ``seed`` for the duration of the bootstrap and
-puts the caller's global state back afterwards (it also passes ``np.random.RandomState(seed)``
-as rliable documents, for a release that honours it). Same input and same seed give the same
-output bit for bit; the caller's ``np.random`` stream is left as it was. Not thread-safe: two
-threads bootstrapping at once would share the global generator.
+from the ``random_state`` it is given, which only arch's own (overridden) draws would use; arch
+then evaluates the statistic on each resample in turn and takes ``np.percentile`` of the
+results. The reproduction here seeds the global generator with ``seed`` as rliable's route was
+seeded, draws the same indices from it in the same order (one ``randint`` call for a block of
+resamples gives the same numbers as update_indices' calls one resample after another; see
+:func:`_draw`), evaluates the statistic on the whole block at once with the same numpy
+operations as rliable's metrics along one more axis, and takes the percentiles with arch's
+call; the caller's global state is put back afterwards. Same input and same seed give the
+same output bit for bit, and rliable's route's numbers (the tests allow the rounding of the
+aggregates, 1e-12 relative; on the inputs tried, bit for bit); the caller's ``np.random``
+stream is left as it was.
+Not thread-safe: two threads bootstrapping at once would share the global generator.
 
 Missing values: an episode without a value (NaN, None) or an infinite one is refused with an
 error naming the agent and how many; no value is dropped, since dropping would break the
 (runs, tasks) rectangle and the pairing of tasks across agents.
 
-rliable is imported by the functions, not by the module (it pulls in arch, statsmodels and
-seaborn and takes seconds): ``import agents.statistics`` stays cheap. The plots draw on an
-Axes the caller made, so matplotlib is not imported here either.
+rliable is imported only by :func:`plot_seed_curves`, when it bootstraps, not by the module
+(it pulls in arch, statsmodels and seaborn and takes seconds): ``import agents.statistics``
+stays cheap, and so do the other functions. The plots draw on an Axes the caller made, so
+matplotlib is not imported here either.
 """
 
 from __future__ import annotations
@@ -209,27 +222,35 @@ def _rliable():
 
 
 @contextlib.contextmanager
-def _seeded(seed: int):
+def _global_seed(seed: int):
     """Seed numpy's global generator (which rliable 1.2.0 draws from) for the block, then put
-    the caller's state back. Yields a RandomState of the same seed to hand to rliable."""
+    the caller's state back."""
     # the legacy global generator on purpose: it is the one rliable draws from
     saved = np.random.get_state()  # noqa: NPY002
     np.random.seed(seed)  # noqa: NPY002
     try:
-        with warnings.catch_warnings():
-            # arch 7 deprecates random_state (for its ``generator``); rliable only takes that
-            warnings.filterwarnings(
-                "ignore", message="random_state is deprecated", category=FutureWarning
-            )
-            yield np.random.RandomState(seed)
+        yield
     finally:
         np.random.set_state(saved)  # noqa: NPY002
+
+
+@contextlib.contextmanager
+def _seeded(seed: int):
+    """:func:`_global_seed` for a call into rliable: yields a RandomState of the same seed to
+    hand to rliable, and silences arch's deprecation of it."""
+    with _global_seed(seed), warnings.catch_warnings():
+        # arch 7 deprecates random_state (for its ``generator``); rliable only takes that
+        warnings.filterwarnings(
+            "ignore", message="random_state is deprecated", category=FutureWarning
+        )
+        yield np.random.RandomState(seed)
 
 
 def _estimates(library, scores: np.ndarray, func, reps, confidence, seed, task_bootstrap):
     """rliable's point and percentile interval estimates of ``func`` for one (runs, tasks)
     array: (point (k,), low (k,), high (k,)), freshly seeded, so one agent's interval does
-    not depend on which other agents are estimated with it."""
+    not depend on which other agents are estimated with it. Used by :func:`plot_seed_curves`;
+    the other functions reproduce this route vectorised (:func:`_stratified_intervals`)."""
     with _seeded(seed) as rng:
         point, interval = library.get_interval_estimates(
             {"scores": scores},
@@ -244,13 +265,119 @@ def _estimates(library, scores: np.ndarray, func, reps, confidence, seed, task_b
     return np.atleast_1d(np.asarray(point["scores"], dtype=float)), ci[0], ci[1]
 
 
-def _aggregates(metrics):
-    def aggregates(s):
-        return np.array(
-            [metrics.aggregate_mean(s), metrics.aggregate_iqm(s), metrics.aggregate_median(s)]
-        )
+# The vectorised bootstrap. arch's conf_int (which rliable's get_interval_estimates calls)
+# loops over the resamples in Python: per resample, update_indices draws the indices from the
+# global generator and the statistic is evaluated on the resampled array. The functions below
+# make the same draws in the same order, evaluate the statistic on a block of resamples at
+# once, and take arch's percentile interval; tests/test_statistics.py checks the result against
+# the rliable route.
 
-    return aggregates
+# Values one block of resamples holds (its indices, its resampled scores or comparisons):
+# about 2e6, tens of MB at most, whatever reps is.
+_BLOCK = 1 << 21
+
+
+def _blocks(reps: int, per_rep: int):
+    """Consecutive (start, stop) blocks of the resamples 0..reps-1, each of at most _BLOCK
+    values (at least one resample)."""
+    step = max(1, _BLOCK // max(per_rep, 1))
+    return [(i, min(i + step, reps)) for i in range(0, reps, step)]
+
+
+def _draw(bounds: np.ndarray, n: int) -> np.ndarray:
+    """``n`` resamples' indices from numpy's global generator: an (n, len(bounds)) int64 array
+    whose row r, column j is uniform on range(bounds[j]), drawn row after row.
+
+    The same numbers, from the same stream positions, as ``np.random.choice(b, shape)`` calls
+    made one after the other, for each resample in turn, with the bounds in that order: legacy
+    ``randint`` (which ``choice`` with replacement calls) draws each value by masked rejection
+    from 32-bit words, one value after the other, with no state carried between values beyond
+    the generator's, whether the bound is one scalar or an array; a bound of 1 draws nothing
+    (the index is 0). So the columns of bound 1 are left out of the draw, and where the others
+    share one bound, one scalar-bound call draws them all (several times faster than an array
+    of bounds). (Checked in the tests against rliable's own update_indices.)"""
+    bounds = np.asarray(bounds, dtype=np.int64)
+    live = bounds > 1
+    b = bounds[live]
+    if b.size == 0:
+        return np.zeros((n, bounds.size), dtype=np.int64)
+    if np.all(b == b[0]):
+        values = np.random.randint(0, int(b[0]), size=(n, b.size))  # noqa: NPY002
+    else:
+        values = np.random.randint(0, np.broadcast_to(b, (n, b.size)))  # noqa: NPY002
+    if b.size == bounds.size:
+        return values
+    out = np.zeros((n, bounds.size), dtype=np.int64)
+    out[:, live] = values
+    return out
+
+
+def _percentile_interval(results: np.ndarray, confidence: float):
+    """arch's ``conf_int(method="percentile")`` on its (reps, k) array of bootstrap
+    statistics: per statistic ``np.percentile`` of its column at 100 α and 100 (1 - α),
+    α = (1 - confidence) / 2, the same call arch makes. Returns (low (k,), high (k,))."""
+    alpha = (1.0 - confidence) / 2
+    q = list(100 * np.array([alpha, 1.0 - alpha]))
+    k = results.shape[1]
+    low, high = np.zeros(k), np.zeros(k)
+    for i in range(k):
+        low[i], high[i] = np.percentile(results[:, i], q)
+    return low, high
+
+
+def _batch_task_means(s: np.ndarray) -> np.ndarray:
+    """(n, runs, tasks) resamples -> (n, tasks): the per-task mean over runs of each."""
+    return np.mean(s, axis=1)
+
+
+def _batch_mean(s: np.ndarray) -> np.ndarray:
+    """rliable's ``aggregate_mean`` of each of n resamples (n, runs, tasks): (n, 1)."""
+    return np.mean(_batch_task_means(s), axis=1)[:, None]
+
+
+def _batch_aggregates(s: np.ndarray) -> np.ndarray:
+    """rliable's ``aggregate_mean``, ``aggregate_iqm``, ``aggregate_median`` of each of n
+    resamples (n, runs, tasks): (n, 3), by the same numpy operations along one more axis (the
+    IQM is ``scipy.stats.trim_mean(x, 0.25, axis=None)``'s partition and mean, row by row)."""
+    n = s.shape[0]
+    means = _batch_task_means(s)
+    flat = s.reshape(n, -1)
+    nobs = flat.shape[1]
+    cut = int(0.25 * nobs)
+    part = np.partition(flat, (cut, nobs - cut - 1), axis=1)
+    out = np.empty((n, 3))
+    out[:, 0] = np.mean(means, axis=1)
+    out[:, 1] = np.mean(part[:, cut : nobs - cut], axis=1)
+    out[:, 2] = np.median(means, axis=1)
+    return out
+
+
+def _stratified_intervals(a: np.ndarray, batch_func, k: int, reps, confidence, seed):
+    """rliable's ``get_interval_estimates(..., method="percentile", task_bootstrap=True)``
+    interval of ``batch_func`` (k statistics) for one (runs, tasks) array, vectorised: per
+    resample, StratifiedBootstrap.update_indices draws ``np.random.choice(runs, (runs,
+    tasks))`` (the run of each cell) and then ``np.random.choice(tasks, (1, tasks))`` (the
+    tasks), and the resample is ``a[run_idx, task_idx]``. Returns (low (k,), high (k,))."""
+    runs, tasks = a.shape
+    cells = runs * tasks if runs > 1 else 0  # one run: choice(1, ...) draws nothing, all 0
+    bounds = np.array([runs] * cells + [tasks] * tasks, dtype=np.int64)
+    results = np.empty((reps, k))
+    with _global_seed(seed):
+        for start, stop in _blocks(reps, max(bounds.size, runs * tasks)):
+            n = stop - start
+            idx = _draw(bounds, n)
+            run_idx = idx[:, :cells].reshape(n, runs, tasks) if cells else None
+            task_idx = idx[:, cells:].reshape(n, 1, tasks)
+            results[start:stop] = batch_func(_gather(a, run_idx, task_idx, n))
+    return _percentile_interval(results, confidence)
+
+
+def _gather(a: np.ndarray, run_idx, task_idx, n: int) -> np.ndarray:
+    """n resamples of the (runs, tasks) array ``a``: ``a[run_idx, task_idx]``, (n, runs,
+    tasks); ``run_idx`` None for a single run (every run index 0)."""
+    if run_idx is None:
+        return np.broadcast_to(a[0][task_idx], (n, 1, a.shape[1]))
+    return np.broadcast_to(a[run_idx, task_idx], (n, *a.shape))
 
 
 def _interval(low, high) -> tuple[float, float]:
@@ -269,15 +396,16 @@ def interval_estimates(
     ``runs``, ``tasks``, ``reps``, ``confidence`` and ``seed``. Definitions in the module's
     docstring; the three come from the same resamples.
 
-    The intervals are rliable's ``get_interval_estimates`` with the percentile method and
-    ``task_bootstrap=True``: each resample draws tasks with replacement and, within each drawn
-    task, runs with replacement. Why resample the tasks: the evaluation seeds are a sample of
-    the conditions (current realisations, starts) the benchmark stands for, not the conditions
-    themselves, so a claim about the agent must carry their sampling error as well as that of
-    the training seeds; and a deterministic agent has a single run, whose interval over runs
-    alone would have width zero. With one run only the tasks vary: the interval is the
-    ordinary bootstrap over episodes. (rliable's default, runs only, answers a narrower
-    question: another set of training seeds on these very episodes.)
+    The intervals are those of rliable's ``get_interval_estimates`` with the percentile method
+    and ``task_bootstrap=True`` (reproduced vectorised, see the module's docstring): each
+    resample draws tasks with replacement and, within each drawn task, runs with replacement.
+    Why resample the tasks: the evaluation seeds are a sample of the conditions (current
+    realisations, starts) the benchmark stands for, not the conditions themselves, so a claim
+    about the agent must carry their sampling error as well as that of the training seeds; and
+    a deterministic agent has a single run, whose interval over runs alone would have width
+    zero. With one run only the tasks vary: the interval is the ordinary bootstrap over
+    episodes. (rliable's default, runs only, answers a narrower question: another set of
+    training seeds on these very episodes.)
 
     Every agent is resampled from ``seed`` afresh, so its interval does not depend on the other
     agents in the dict or their order, and the same input with the same seed gives the same
@@ -296,11 +424,10 @@ def interval_estimates(
     reps, confidence, seed = _check_bootstrap(reps, confidence, seed)
     for name, a in arrays.items():
         _check_work(reps, a.size, f"scores[{name!r}] runs × tasks {a.shape[0]} × {a.shape[1]}")
-    library, metrics = _rliable()
-    func = _aggregates(metrics)
     out = {}
     for name, a in arrays.items():
-        point, low, high = _estimates(library, a, func, reps, confidence, seed, True)
+        point = _batch_aggregates(a[None])[0]
+        low, high = _stratified_intervals(a, _batch_aggregates, 3, reps, confidence, seed)
         row: dict = {"runs": a.shape[0], "tasks": a.shape[1]}
         for i, key in enumerate(_STATISTICS):
             row[key] = float(point[i])
@@ -315,9 +442,10 @@ def mean_interval(
 ) -> tuple[float, tuple[float, float]]:
     """The mean of a 1-D sample and its percentile bootstrap interval: ``(mean, (low, high))``.
 
-    For a per-set robustness summary with one run per agent. Computed through rliable, as
-    :func:`interval_estimates` on the (1, n) array ``values[None, :]`` (one run, the episodes
-    as tasks, the tasks resampled), so the two agree bit for bit with the same seed.
+    For a per-set robustness summary with one run per agent. Computed as
+    :func:`interval_estimates` computes its mean, on the (1, n) array ``values[None, :]`` (one
+    run, the episodes as tasks, the tasks resampled), so the two agree bit for bit with the
+    same seed.
     """
     a = _scores_array("values", values, 1)
     reps, confidence, seed = _check_bootstrap(reps, confidence, seed)
@@ -326,13 +454,9 @@ def mean_interval(
 
 
 def _mean_interval(a: np.ndarray, reps, confidence, seed):
-    library, metrics = _rliable()
-
-    def mean(s):
-        return np.array([metrics.aggregate_mean(s)])
-
-    point, low, high = _estimates(library, a[None, :], mean, reps, confidence, seed, True)
-    return float(point[0]), _interval(low[0], high[0])
+    point = _batch_mean(a[None, None, :])[0, 0]
+    low, high = _stratified_intervals(a[None, :], _batch_mean, 1, reps, confidence, seed)
+    return float(point), _interval(low[0], high[0])
 
 
 def paired_difference(
@@ -385,30 +509,62 @@ def _poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """rliable's probability of improvement of x over y (higher better), vectorised over tasks:
     per task the mean over run pairs of [x > y] + 0.5 [x = y], then the mean over tasks. The
     same number as ``metrics.probability_of_improvement`` (scipy's Mann–Whitney U / (m n), and
-    0.5 for a task where the two agree run for run), at a fraction of its cost in a bootstrap."""
+    0.5 for a task where the two agree run for run) to within rounding, at a fraction of its
+    cost: the statistic the bootstrap of :func:`probability_of_improvement` resamples (as
+    :func:`_batch_poi`, over many resamples at once)."""
     gt = np.mean(x[:, None, :] > y[None, :, :], axis=(0, 1))
     eq = np.mean(x[:, None, :] == y[None, :, :], axis=(0, 1))
     return np.array([np.mean(gt + 0.5 * eq)])
 
 
-@functools.cache
-def _paired_task_bootstrap(library):
-    """rliable's StratifiedIndependentBootstrap (each agent's runs resampled within each task,
-    independently of the other's) with the tasks resampled as well, by one draw shared by both
-    agents: under common random numbers task j of X and task j of Y are the same episode."""
+def _poi_point(x: np.ndarray, y: np.ndarray) -> float:
+    """rliable's ``metrics.probability_of_improvement(x, y)`` (higher better), by counting: per
+    task (#[x > y] + 0.5 #[x = y]) / (m n) over the m n run pairs, which is the Mann–Whitney
+    U / (m n) that rliable takes from scipy, and exactly 0.5 where the two agree run for run
+    (rliable's special case); then the mean over tasks. The same float as rliable's: the
+    counts are exact, and so is U."""
+    gt = np.sum(x[:, None, :] > y[None, :, :], axis=(0, 1))
+    eq = np.sum(x[:, None, :] == y[None, :, :], axis=(0, 1))
+    return float(np.mean((gt + 0.5 * eq) / (x.shape[0] * y.shape[0])))
 
-    class PairedTaskBootstrap(library.StratifiedIndependentBootstrap):
-        def update_indices(self):
-            # the global generator, as rliable's own update_indices (seeded by _seeded)
-            tasks = self._args_shapes[0][1]
-            task_idx = np.random.choice(tasks, (1, tasks), replace=True)  # noqa: NPY002
-            pos = [
-                (np.random.choice(n, shape, replace=True), task_idx)  # noqa: NPY002
-                for n, shape in zip(self._num_arg_items, self._args_shapes, strict=True)
-            ]
-            return pos, {}
 
-    return PairedTaskBootstrap
+def _batch_poi(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """:func:`_poi` of each of n resamples, xs (n, runs_x, tasks) against ys (n, runs_y,
+    tasks): (n, 1), by the same numpy operations along one more axis."""
+    gt = np.mean(xs[:, :, None, :] > ys[:, None, :, :], axis=(1, 2))
+    eq = np.mean(xs[:, :, None, :] == ys[:, None, :, :], axis=(1, 2))
+    return np.mean(gt + 0.5 * eq, axis=1)[:, None]
+
+
+def _poi_interval(x: np.ndarray, y: np.ndarray, task_bootstrap: bool, reps, confidence, seed):
+    """The percentile interval of :func:`_poi` under the stratified bootstrap of
+    :func:`probability_of_improvement`, vectorised. The draws per resample, in this order:
+    with ``task_bootstrap``, ``np.random.choice(tasks, (1, tasks))``, one draw of the tasks
+    for both agents (under common random numbers task j of X and of Y is the same episode);
+    then ``np.random.choice(runs_x, (runs_x, tasks))`` and
+    ``np.random.choice(runs_y, (runs_y, tasks))``, each agent's run in each cell, as rliable's
+    StratifiedIndependentBootstrap.update_indices draws them. The resample of X is
+    ``x[run_x, task]`` (``task`` the identity without ``task_bootstrap``), Y's likewise.
+    Returns (low, high)."""
+    runs_x, runs_y, tasks = x.shape[0], y.shape[0], x.shape[1]
+    head = tasks if task_bootstrap else 0
+    # one run: choice(1, ...) draws nothing, every index 0
+    cx = runs_x * tasks if runs_x > 1 else 0
+    cy = runs_y * tasks if runs_y > 1 else 0
+    bounds = np.array([tasks] * head + [runs_x] * cx + [runs_y] * cy, dtype=np.int64)
+    results = np.empty((reps, 1))
+    with _global_seed(seed):
+        for start, stop in _blocks(reps, max(bounds.size, runs_x * runs_y * tasks)):
+            n = stop - start
+            idx = _draw(bounds, n)
+            task = idx[:, :head].reshape(n, 1, tasks) if task_bootstrap else np.arange(tasks)
+            run_x = idx[:, head : head + cx].reshape(n, runs_x, tasks) if cx else None
+            run_y = idx[:, head + cx :].reshape(n, runs_y, tasks) if cy else None
+            xs = _gather(x, run_x, task, n)
+            ys = _gather(y, run_y, task, n)
+            results[start:stop] = _batch_poi(xs, ys)
+    low, high = _percentile_interval(results, confidence)
+    return low[0], high[0]
 
 
 def probability_of_improvement(
@@ -428,14 +584,17 @@ def probability_of_improvement(
     the numbers of runs may differ. p is rliable's: per task the Mann–Whitney probability over
     runs that X does better than Y plus half the probability of a tie, averaged over tasks
     (``rliable.metrics.probability_of_improvement``, which takes higher as better: with
-    ``lower_is_better`` both are negated first). p = 1: X better on every pair of runs of every
-    task; 0.5: no difference; p(x, y) + p(y, x) = 1.
+    ``lower_is_better`` both are negated first; computed here by counting pairs, the same
+    float as rliable's). p = 1: X better on every pair of runs of every task; 0.5: no
+    difference; p(x, y) + p(y, x) = 1.
 
-    The interval is a stratified percentile bootstrap. rliable's own (``task_bootstrap=False``)
-    resamples each agent's runs within each task, independently; with one run each (two
-    classical agents) it has width zero. By default the tasks are resampled too, one draw
-    shared by X and Y since task j is the same episode for both, for the reason given in
-    :func:`interval_estimates`.
+    The interval is a stratified percentile bootstrap. rliable's own (``task_bootstrap=False``,
+    its StratifiedIndependentBootstrap) resamples each agent's runs within each task,
+    independently; with one run each (two classical agents) it has width zero. By default the
+    tasks are resampled too, one draw shared by X and Y since task j is the same episode for
+    both, for the reason given in :func:`interval_estimates` (rliable's bootstrap with that one
+    draw of the tasks added before the runs'). Both are reproduced vectorised, as described in
+    the module's docstring (:func:`_poi_interval`).
     """
     x = _scores_array("x", x, 2)
     y = _scores_array("y", y, 2)
@@ -453,26 +612,11 @@ def probability_of_improvement(
         runs_x * runs_y * tasks,
         f"comparisons runs_x × runs_y × tasks {runs_x} × {runs_y} × {tasks}",
     )
-    library, metrics = _rliable()
     if lower_is_better:
         x, y = -x, -y
-    p = float(metrics.probability_of_improvement(x, y))
-    with _seeded(seed) as rng:
-        if task_bootstrap:
-            bs = _paired_task_bootstrap(library)(x, y, random_state=rng)
-            ci = bs.conf_int(_poi, reps=reps, size=confidence, method="percentile")
-        else:
-            _, interval = library.get_interval_estimates(
-                {"poi": [x, y]},
-                _poi,
-                method="percentile",
-                reps=reps,
-                confidence_interval_size=confidence,
-                random_state=rng,
-            )
-            ci = interval["poi"]
-    ci = np.asarray(ci, dtype=float).reshape(2, -1)
-    return p, _interval(ci[0, 0], ci[1, 0])
+    p = _poi_point(x, y)
+    low, high = _poi_interval(x, y, task_bootstrap, reps, confidence, seed)
+    return p, _interval(low, high)
 
 
 # ------------------------------------------------------------------------------------ plots

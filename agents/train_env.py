@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import sys
 
-import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 
@@ -22,8 +21,10 @@ from bauv_env.scenario import Scenario
 from bauv_env.task import check_task_keywords
 from bauv_env.validation import choice, integer
 from bauv_env.vector_env import BAUVVectorEnv
+from bauv_env.wrappers import ActionRepeat  # moved there: the zoo's env_wrapper names it
 
 from .hyperparams import parse_env_kwargs
+from .residual import ResidualAction, ResidualBase
 
 __all__ = ["BAUVBatchVecEnv", "ActionRepeat", "MakeEnv", "make_train_env", "check_repeat"]
 
@@ -154,7 +155,13 @@ class BAUVBatchVecEnv(VecEnv):
     """
 
     def __init__(
-        self, env_id: str, envs=1, action_repeat: int = 1, merge_groups: bool = True, **env_kwargs
+        self,
+        env_id: str,
+        envs=1,
+        action_repeat: int = 1,
+        merge_groups: bool = True,
+        residual: dict | None = None,
+        **env_kwargs,
     ):
         defaults = bauv_env.ENV_IDS[choice("env_id", env_id, bauv_env.ENV_IDS)]
         groups = _groups(envs, env_kwargs)
@@ -192,14 +199,23 @@ class BAUVBatchVecEnv(VecEnv):
         )
         self.layout = first.layout
         self._actions = None
+        # a residual run's base agent, one per native vector env (agents.residual): the
+        # actions given to step are then residuals, added to its action every control step
+        self.residual = residual
+        self._bases = [
+            None if residual is None else ResidualBase(g, residual) for g in self.vector_envs
+        ]
 
     def reset(self):
         obs = []
-        for g, start in zip(self.vector_envs, self._offsets, strict=False):
+        for g, base, start in zip(self.vector_envs, self._bases, self._offsets, strict=False):
             seeds = self._seeds[start : start + g.num_envs]
             seed = None if seeds[0] is None else [int(s) for s in seeds]
             o, _ = g.reset(seed=seed)
             obs.append(o)
+            if base is not None:  # every row starts an episode
+                base.observe(o)
+                base.restart()
         self._reset_seeds()
         self._reset_options()
         return np.concatenate(obs).astype(np.float32)
@@ -207,13 +223,15 @@ class BAUVBatchVecEnv(VecEnv):
     def step_async(self, actions):
         self._actions = np.asarray(actions)
 
-    def _step_group(self, g, a):
+    def _step_group(self, g, base, a):
+        """Step native vector env ``g`` ``action_repeat`` times with action (or, in a residual
+        run, residual) ``a``; ``base`` is its base agent (agents.residual.ResidualBase) or None."""
         n = g.num_envs
         total = np.zeros(n)
         done = np.zeros(n, dtype=bool)
         infos = [{} for _ in range(n)]
         for _ in range(self.action_repeat):
-            o, r, term, trunc, _ = g.step(a)
+            o, r, term, trunc, _ = g.step(a if base is None else base.action(a))
             live = ~done
             total[live] += r[live]
             ended = (term | trunc) & live
@@ -224,13 +242,17 @@ class BAUVBatchVecEnv(VecEnv):
                 # SB3 semantics: reset now (BAUVVectorEnv would reset on its next step);
                 # the observation returned is then that of the new episode.
                 o, _ = g.reset(options={"reset_mask": ended})
+            if base is not None:
+                base.observe(o)
+                if ended.any():
+                    base.restart(ended)
             done |= ended
         return o, total, done, infos
 
     def step_wait(self):
         obs, rewards, dones, infos = [], [], [], []
-        for g, start in zip(self.vector_envs, self._offsets, strict=False):
-            o, r, d, info = self._step_group(g, self._actions[start : start + g.num_envs])
+        for g, base, start in zip(self.vector_envs, self._bases, self._offsets, strict=False):
+            o, r, d, info = self._step_group(g, base, self._actions[start : start + g.num_envs])
             obs.append(o)
             rewards.append(r)
             dones.append(d)
@@ -270,38 +292,19 @@ class BAUVBatchVecEnv(VecEnv):
         return self.vector_envs[int(np.searchsorted(self._offsets, i, side="right")) - 1]
 
 
-class ActionRepeat(gym.Wrapper):
-    """Hold each action for ``k`` control steps; the reward is their sum.
-
-    The policy then decides at dt * k (0.2 s with the defaults): the vehicle's dynamics are
-    slow (time constants of seconds against dt = 0.05 s), and at 20 Hz the effect of one
-    action on the return drowns in the noise of the others (measured: no learning in 1.5 M
-    steps at k = 1, ITAE below the PID's in under 1 M decisions at dt = 0.2 s). The
-    episode ends at the sub-step that ends it.
-    """
-
-    def __init__(self, env, k: int):
-        super().__init__(env)
-        self.k = check_repeat(k)
-
-    def step(self, action):
-        total = 0.0
-        for _ in range(self.k):
-            obs, reward, terminated, truncated, info = self.env.step(action)
-            total += float(reward)
-            if terminated or truncated:
-                break
-        return obs, total, terminated, truncated, info
-
-
 class MakeEnv:
     """A picklable env factory (SubprocVecEnv sends it to its workers)."""
 
-    def __init__(self, env_id: str, kwargs: dict, action_repeat: int = 1):
+    def __init__(
+        self, env_id: str, kwargs: dict, action_repeat: int = 1, residual: dict | None = None
+    ):
         self.env_id, self.kwargs, self.action_repeat = env_id, kwargs, action_repeat
+        self.residual = residual
 
     def __call__(self):
         env = bauv_env.make(self.env_id, **self.kwargs)
+        if self.residual is not None:  # the base agent acts every control step, inside
+            env = ResidualAction(env, **self.residual)
         return ActionRepeat(env, self.action_repeat) if self.action_repeat > 1 else env
 
 
@@ -332,10 +335,13 @@ def make_train_env(env_id: str, n_envs: int, hp: dict, *, merge_groups: bool = T
         for n, extra in zip(sizes, mix, strict=True)
     ]
     k = check_repeat(hp.get("action_repeat", 1))
+    residual = hp.get("residual")
     if hp["vec_env"] == "native":
-        venv = BAUVBatchVecEnv(env_id, groups, action_repeat=k, merge_groups=merge_groups)
+        venv = BAUVBatchVecEnv(
+            env_id, groups, action_repeat=k, merge_groups=merge_groups, residual=residual
+        )
     else:
-        fns = [MakeEnv(env_id, kw, k) for n, kw in groups for _ in range(n)]
+        fns = [MakeEnv(env_id, kw, k, residual) for n, kw in groups for _ in range(n)]
         if hp["vec_env"] == "dummy":
             venv = DummyVecEnv(fns)
         else:

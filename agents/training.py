@@ -1,8 +1,11 @@
-"""Training the PPO baseline: :func:`train` is what ``python train.py train`` runs.
+"""Training the learned agents: :func:`train` is what ``python train.py train`` runs.
 
-stable-baselines3 PPO with an MLP policy on vectorised BAUV envs (:mod:`agents.train_env`),
-observations (and rewards) normalised by ``VecNormalize``, hyperparameters from
-``agents/hyperparams/ppo.yml`` keyed by env id (:mod:`agents.hyperparams`).
+stable-baselines3 PPO (``agent="ppo"``, or ``"residual-ppo"``: :mod:`agents.residual`) or SAC
+(``agent="sac"``) with an MLP policy on vectorised BAUV envs (:mod:`agents.train_env`),
+observations normalised by ``VecNormalize`` (PPO's rewards too; SAC's not, see
+``agents/hyperparams/sac.yml``), hyperparameters from ``agents/hyperparams/ppo.yml`` or
+``sac.yml`` keyed by env id (:mod:`agents.hyperparams`). Both run through the same code below:
+the same training envs, seeds, folder, learning curve, checkpoints and signals.
 
 Every ``eval_freq`` steps the current policy, with the normalisation statistics frozen at that
 moment, is scored by :func:`agents.evaluation.rollout` / :func:`~agents.evaluation.score` on
@@ -19,11 +22,21 @@ keeps the run's settings (only the budget and the evaluation period may change),
 that has its budget resumes to nothing. A new run never replaces a previous one in its folder
 without ``overwrite=True``, and only once every input has been checked.
 
+SAC's boundaries are SB3's off-policy ones: after the updates that follow each ``train_freq``
+vector steps (every 64 control steps with ``sac.yml``). SAC's replay buffer is not in the
+checkpoint (it would be ~80 MB per checkpoint at the default size, and the env RNG states are
+not checkpointed either, so no resume is the uninterrupted run bit for bit): a resumed SAC run
+restarts with an empty buffer, collects ``max(learning_starts, batch_size)`` decisions with its
+current policy, without updates, and then updates as before. It says so on stderr and in the
+result's ``note``, and every checkpoint's ``state.json`` records the steps at which the run
+restarted its buffer (``replay_buffer_restarts``) and ``"replay_buffer": "not saved"``.
+
 Output folder::
 
     OUT/policy.json, OUT/model.zip,       the final policy: the manifest, the model and its
     OUT/vecnormalize.json                 statistics (load them with
-                                          make_agent("ppo", env, path=OUT))
+                                          make_agent("ppo", env, path=OUT); a SAC run's
+                                          with make_agent("sac", ...))
     OUT/config.json                       hyperparameters, seeds, versions (agents.report.manifest)
     OUT/curve.csv                         the learning curve
     OUT/best/                             the best policy on the held-out seeds
@@ -47,7 +60,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecNormalize
@@ -70,12 +83,15 @@ from .checkpoints import (
 )
 from .curve import CURVE_FIELDS, CURVE_FILE, CURVE_METRICS, PRIMARY, read_curve, write_curve
 from .evaluation import rollout, score
-from .hyperparams import PPO_KEYS, eval_env_kwargs, load_hyperparams
+from .hyperparams import PPO_KEYS, SAC_KEYS, eval_env_kwargs, load_hyperparams
 from .ppo import PPOAgent
 from .progress import Progress
+from .registry import make_agent
 from .report import atomic_write_text, manifest
+from .residual import DEFAULT_AUTHORITY, DEFAULT_BASE, ResidualAgent, residual_overrides
 from .resume import finished_run, restore_model, run_paths
-from .train_checks import check_config, check_hyperparams, resume_settings
+from .sac import SACAgent
+from .train_checks import algo_of, check_config, check_hyperparams, resume_settings
 from .train_env import make_train_env
 from .usage import UsageError, user_input
 
@@ -83,6 +99,7 @@ __all__ = [
     "TrainConfig",
     "train",
     "ppo_kwargs",
+    "sac_kwargs",
     "evaluate_and_checkpoint",
     "read_curve",
     "write_curve",
@@ -100,12 +117,27 @@ TRAIN_SEED_BASE = 10_000_000
 
 @dataclass
 class TrainConfig:
-    """One PPO training run (the fields are ``train.py train``'s options)."""
+    """One training run (the fields are ``train.py train``'s options)."""
 
     env_id: str = "BAUV-Lemniscate-v0"
     """Registered BAUV env id; selects the entry of the hyperparameter file."""
+    agent: str = "ppo"
+    """``"ppo"``; ``"residual-ppo"``: a PPO whose action is added to the ``base`` agent's
+    (:mod:`agents.residual`; loaded as ``residual-ppo=OUT``); or ``"sac"``: SAC with
+    ``agents/hyperparams/sac.yml`` (loaded as ``sac=OUT``). A resume must name the run's
+    algorithm (``sac`` for a SAC checkpoint, ``ppo`` or ``residual-ppo`` for a PPO one)."""
+    base: str | None = None
+    """The residual run's base agent, a classical agent (None: ``ff-inverse-dynamics``)."""
+    authority: float | None = None
+    """The residual's share of each channel's capacity, in (0, 1] (None: 0.25)."""
     total_timesteps: int | None = None
-    """Env steps to train for, over all envs; None: the hyperparameter file's value."""
+    """Control steps (dt = 0.05 s) to train for, summed over the envs, whatever the action
+    repeat; None: the hyperparameter file's value (``n_timesteps * k`` in the zoo's form, see
+    ``agents/hyperparams/ppo.yml``). SB3 learns ``ceil(total_timesteps / action_repeat)``
+    decisions in whole rollouts of ``n_steps * n_envs`` decisions, so the run ends at the first
+    multiple of ``action_repeat * n_steps * n_envs`` control steps at or above the budget
+    (:func:`agents.hyperparams.steps_run`: 5,013,504 for the default 5,000,000); the progress
+    bar counts control steps up to that step."""
     seed: int | None = None
     """Seeds PPO (torch, numpy, random) and the training envs (env i gets
     train_env_seed(seed) + i = 10,000,000 + 1000 seed + i, far from the evaluation seeds).
@@ -117,9 +149,10 @@ class TrainConfig:
     """Output folder (policy.json, model.zip, vecnormalize.json, config.json, curve.csv, best/,
     checkpoint/, tb/)."""
     hyperparams: str | os.PathLike | dict | None = None
-    """A YAML file keyed by env id replacing ``agents/hyperparams/ppo.yml``, or a dict of
-    overrides merged over that file's entry for ``env_id`` (on a resume, refused where it
-    differs from the run's)."""
+    """A YAML file keyed by env id replacing ``agents/hyperparams/ppo.yml`` (``sac.yml`` for
+    ``agent="sac"``), or a dict of overrides merged over that file's entry for ``env_id`` (on a
+    resume, refused where it differs from the run's). A residual run (``agent="residual-ppo"``)
+    without a file takes ``agents/hyperparams/residual-ppo.yml``'s changes under the dict's."""
     resume: bool = False
     """Continue from ``OUT/checkpoint`` at the step it stopped (its settings are kept; only
     ``total_timesteps`` and ``eval_freq`` apply). A run that has its budget resumes to
@@ -146,7 +179,20 @@ class TrainConfig:
 
 def ppo_kwargs(hp: dict) -> dict:
     """The PPO constructor's keyword arguments from ``hp`` (schedules and activations parsed)."""
-    kw = {k: copy.deepcopy(v) for k, v in hp.items() if k in PPO_KEYS}
+    return _parsed({k: copy.deepcopy(v) for k, v in hp.items() if k in PPO_KEYS})
+
+
+def sac_kwargs(hp: dict) -> dict:
+    """The SAC constructor's keyword arguments from ``hp`` (schedules, activations and
+    ``train_freq`` parsed: ``[n, "step"]`` as SB3's tuple)."""
+    kw = _parsed({k: copy.deepcopy(v) for k, v in hp.items() if k in SAC_KEYS})
+    if isinstance(kw.get("train_freq"), list):
+        kw["train_freq"] = tuple(kw["train_freq"])
+    return kw
+
+
+def _parsed(kw: dict) -> dict:
+    """RL Zoo's schedule strings and activation names in ``kw`` as SB3 takes them."""
     lr = kw.get("learning_rate")
     if isinstance(lr, str):
         # RL Zoo's "lin_3e-4": linear decay to zero over the run; the policy refines its
@@ -180,6 +226,14 @@ class _Run:
 
     def __init__(self, cfg, hp: dict, seed: int, out: Path, wall_before: float, curve: list):
         self.cfg, self.hp, self.seed, self.out = cfg, hp, seed, out
+        self.algo = algo_of(cfg.agent)
+        # the agent the checkpoint records (a resumed residual run is residual-ppo whatever
+        # --agent said: its hyperparameters hold the residual)
+        self.agent = self.algo if self.algo == "sac" or not hp.get("residual") else "residual-ppo"
+        # SAC: the steps (control steps) at which a resume restarted the replay buffer, and
+        # the SB3 step count until which the updates wait for it to refill (None: not now)
+        self.buffer_restarts: list = []
+        self.refill_until = None
         self.wall_before = wall_before  # s spent in earlier (resumed) parts of this run
         self.t0 = time.perf_counter()
         self.curve = curve
@@ -211,11 +265,20 @@ class _Run:
 
     def evaluate(self, model, vecnorm) -> dict:
         """Score the current policy (statistics frozen now) on the held-out seeds."""
-        agent = PPOAgent.from_vecnormalize(model, vecnorm)
+        agent_class = SACAgent if self.algo == "sac" else PPOAgent
+        policy = agent_class.from_vecnormalize(model, vecnorm)
+        residual = self.hp.get("residual")
+        name = self.algo if residual is None else "residual-ppo"
         records, returns = [], []
         for env_id, env in self.eval_envs().items():
+            agent = policy
+            if residual is not None:  # the policy's corrections on a base agent of this env
+                base = make_agent(residual["base"], env)
+                agent = ResidualAgent(
+                    base, policy, residual["authority"], base_name=residual["base"]
+                )
             for seed in self.eval_seeds:
-                traj = rollout(env, agent, seed, agent_name="ppo", env_id=env_id)
+                traj = rollout(env, agent, seed, agent_name=name, env_id=env_id)
                 records.append(score(traj))
                 returns.append(float(traj.reward.sum()))
         row = {"eval_ep_reward": float(np.mean(returns))}
@@ -230,14 +293,19 @@ class _Run:
 
     def state(self) -> dict:
         """What a checkpoint records of the run besides its files (see resume in train)."""
-        return {
+        state = {
             "env_id": self.cfg.env_id,
+            "agent": self.agent,
             "seed": self.seed,
             "total_timesteps": self.hp["total_timesteps"],
             "hyperparams": self.hp,
             "wall_time_s": self.wall(),
             "first_actions": self.first_actions,
         }
+        if self.algo == "sac":  # what a resume of this checkpoint cannot restore
+            state["replay_buffer"] = "not saved"
+            state["replay_buffer_restarts"] = list(self.buffer_restarts)
+        return state
 
     def checkpoint(self, model) -> None:
         save_checkpoint(
@@ -262,16 +330,38 @@ class _TrainingCallback(BaseCallback):
     def __init__(self, run: _Run, eval_freq: int, progress: bool):
         super().__init__()
         self.run = run
+        # the action the envs were given: PPO's clipped to the space, SAC's squashed
+        self.action_key = "actions" if run.algo == "sac" else "clipped_actions"
+        self.gradient_steps = None  # SAC's, held back while a resumed run refills its buffer
         self.eval_freq = int(eval_freq)
         self.next_eval = None
         self.progress = progress
         self.bar = None
 
     def _on_training_start(self):
+        from .hyperparams import steps_run
+
         done = env_steps(self.model)
         self.next_eval = (done // self.eval_freq + 1) * self.eval_freq
-        total = int(self.run.hp["total_timesteps"])
+        # the bar counts control steps (env_steps), up to the step the run ends at: the budget
+        # in control steps rounded up to whole rollouts, as SB3 runs it
+        asked = int(self.run.hp["total_timesteps"])
+        k = int(getattr(self.model, "action_repeat", 1))
+        if isinstance(self.model, SAC):  # a "rollout": the train_freq vector steps of an update
+            n_steps = int(self.model.train_freq.frequency)
+        else:
+            n_steps = int(self.model.n_steps)
+        n_envs = int(self.model.n_envs)
+        if self.run.refill_until is not None:  # no updates until the buffer is refilled
+            self.gradient_steps, self.model.gradient_steps = self.model.gradient_steps, 0
+        total = steps_run(asked, k, n_steps, n_envs, done)
         self.bar = Progress(total, "train", "steps", enabled=self.progress, initial=done)
+        if total != asked:
+            self.bar.message(
+                f"train: {asked:,} steps asked, rounded up to whole rollouts of "
+                f"{k * n_steps * n_envs:,} steps ({n_steps} decisions x {n_envs} envs x action "
+                f"repeat {k}): {total:,} steps"
+            )
 
     def _on_rollout_start(self):
         steps = env_steps(self.model)
@@ -285,8 +375,12 @@ class _TrainingCallback(BaseCallback):
             self.run.stopped = True
 
     def _on_step(self) -> bool:
-        if self.run.first_actions is None and "clipped_actions" in self.locals:
-            self.run.first_actions = np.asarray(self.locals["clipped_actions"]).tolist()
+        if self.run.first_actions is None and self.action_key in self.locals:
+            self.run.first_actions = np.asarray(self.locals[self.action_key]).tolist()
+        if self.run.refill_until is not None and self.model.num_timesteps >= self.run.refill_until:
+            # this step's transition completes the refill: the updates after it run again
+            self.model.gradient_steps = self.gradient_steps
+            self.run.refill_until = None
         self.bar.set(env_steps(self.model))
         return not self.run.stopped
 
@@ -357,19 +451,27 @@ class _StopOnSignal:
         return False
 
 
-def _new_model(hp: dict, vecnorm, seed: int, out: Path) -> PPO:
-    """The PPO of a run's hyperparameters (a resume loads its weights into the same)."""
-    model = PPO(
+def _new_model(hp: dict, vecnorm, seed: int, out: Path, *, algo: str = "ppo"):
+    """The PPO (``algo="sac"``: SAC) of a run's hyperparameters (a resume loads its weights
+    into the same)."""
+    algorithm, kwargs = (SAC, sac_kwargs(hp)) if algo == "sac" else (PPO, ppo_kwargs(hp))
+    model = algorithm(
         hp["policy"],
         vecnorm,
         seed=seed,
         device="cpu",
         verbose=0,
         tensorboard_log=str(out / "tb"),
-        **ppo_kwargs(hp),
+        **kwargs,
     )
     # saved in model.zip with the weights: the agent that loads it holds its actions
     model.action_repeat = int(hp["action_repeat"])
+    model.residual = hp.get("residual")  # and adds them to its base agent's (agents.residual)
+    if model.residual is not None:
+        # the residual's mean action starts at exactly 0: the untrained agent is its base
+        with torch.no_grad():
+            model.policy.action_net.weight.zero_()
+            model.policy.action_net.bias.zero_()
     return model
 
 
@@ -391,6 +493,7 @@ def train(cfg: TrainConfig) -> dict:
     t_start = time.perf_counter()
     with user_input():  # every input checked before the run allocates or removes anything
         check_config(cfg)
+        algo = algo_of(cfg.agent)
         out = Path(cfg.out)
         ckpt = out / CHECKPOINT_DIR
         if cfg.resume:
@@ -405,15 +508,25 @@ def train(cfg: TrainConfig) -> dict:
             wall_before = float(state.get("wall_time_s", 0.0))
             curve = [r for r in read_curve(out / CURVE_FILE) if r["timesteps"] <= done]
         else:
-            hp = load_hyperparams(cfg.env_id, cfg.hyperparams)  # None, a YAML path or overrides
+            # None, a YAML path or overrides
+            hyperparams = cfg.hyperparams
+            if cfg.agent == "residual-ppo" and not isinstance(hyperparams, (str, os.PathLike)):
+                # ppo.yml's entry with residual-ppo.yml's changes, then the caller's
+                hyperparams = {**residual_overrides(), **(hyperparams or {})}
+            hp = load_hyperparams(cfg.env_id, hyperparams, algo=algo)
             if cfg.randomise is not None:
                 hp["env_kwargs"] = {**hp["env_kwargs"], "scenario": f"{cfg.randomise}/train"}
+            if cfg.agent == "residual-ppo":
+                hp["residual"] = {
+                    "base": cfg.base or DEFAULT_BASE,
+                    "authority": DEFAULT_AUTHORITY if cfg.authority is None else cfg.authority,
+                }
             for name in ("total_timesteps", "n_envs", "eval_freq"):
                 if getattr(cfg, name) is not None:
                     hp[name] = getattr(cfg, name)
             seed = 0 if cfg.seed is None else int(cfg.seed)
             done, wall_before, curve = 0, 0.0, []
-        check_hyperparams(cfg.env_id, hp)
+        check_hyperparams(cfg.env_id, hp, algo)
         if cfg.resume:
             if done >= int(hp["total_timesteps"]):
                 return finished_run(out, state, hp, t_start)
@@ -431,6 +544,7 @@ def train(cfg: TrainConfig) -> dict:
 
     run = _Run(cfg, hp, seed, out, wall_before, curve)
     venv = make_train_env(cfg.env_id, hp["n_envs"], hp)
+    note = None
     try:
         if cfg.resume:
             if isinstance(stats, VecNormalize):  # a pickle of the format before
@@ -438,19 +552,24 @@ def train(cfg: TrainConfig) -> dict:
                 vecnorm = stats
             else:
                 vecnorm = stats.vecnormalize(venv)
-            model = _new_model(hp, vecnorm, seed, out)
+            model = _new_model(hp, vecnorm, seed, out, algo=algo)
             restore_model(model, params, state, repr(str(ckpt / state["model"])))
             run.first_actions = state.get("first_actions")
             run.checkpoint_steps = done
+            if algo == "sac":
+                note = _restart_buffer(run, model, state, done)
             # new draws for the resumed part (the env RNG states are not checkpointed), still
             # a function of (seed, step) only
             model.set_random_seed(seed + done)
             model.env.seed(train_env_seed(seed) + done)
         else:
-            norm = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, **hp["normalize"]}
+            # SAC's rewards are not normalised unless asked (agents/hyperparams/sac.yml: its
+            # replay buffer would see them rescaled by statistics that move)
+            norm = {"norm_obs": True, "norm_reward": algo != "sac", "clip_obs": 10.0}
+            norm |= hp["normalize"]
             norm.setdefault("gamma", hp.get("gamma", 0.99))
             vecnorm = VecNormalize(venv, **norm)
-            model = _new_model(hp, vecnorm, seed, out)
+            model = _new_model(hp, vecnorm, seed, out, algo=algo)
             model.env.seed(train_env_seed(seed))  # PPO seeded them seed + i: move off eval seeds
             clear_previous_run(out)  # --overwrite: every input checked, the new model built
         config = {
@@ -461,6 +580,8 @@ def train(cfg: TrainConfig) -> dict:
             "eval_env_ids": run.eval_env_ids,
             "eval_env_kwargs": {k: repr(v) for k, v in eval_env_kwargs(hp).items()},
         }
+        if algo == "sac":
+            config["replay_buffer_restarts"] = list(run.buffer_restarts)
         atomic_write_text(out / CONFIG_FILE, json.dumps(manifest(config), indent=1, default=str))
 
         remaining = int(hp["total_timesteps"]) - env_steps(model)
@@ -473,7 +594,7 @@ def train(cfg: TrainConfig) -> dict:
                     callback=callback,
                     reset_num_timesteps=not cfg.resume,
                     progress_bar=False,  # the callback's Progress: a bar, or log lines
-                    tb_log_name="PPO",
+                    tb_log_name=algo.upper(),
                 )
                 interrupted = run.stopped
                 if not interrupted:
@@ -505,6 +626,23 @@ def train(cfg: TrainConfig) -> dict:
         "steps_per_s": round((total - done) / wall, 1) if wall > 0 else None,
         "interrupted": interrupted,
         "first_action": None if run.first_actions is None else run.first_actions[0],
-        "note": None,
+        "note": note,
         "curve": run.curve,
     }
+
+
+def _restart_buffer(run: _Run, model, state: dict, done: int) -> str:
+    """A resumed SAC run: its replay buffer is empty (the checkpoint holds none). The updates
+    wait until ``max(learning_starts, batch_size)`` new decisions of the current policy are in
+    it (the callback holds ``gradient_steps`` at 0 until then); the restart is recorded.
+    Returns the note the run reports."""
+    refill = max(int(model.learning_starts), int(model.batch_size))
+    run.buffer_restarts = [*(state.get("replay_buffer_restarts") or []), done]
+    run.refill_until = int(model.num_timesteps) + refill
+    note = (
+        f"resumed SAC at {done:,} steps with an empty replay buffer (checkpoints hold none): "
+        f"the first {refill:,} decisions refill it with the current policy, without updates, so "
+        "the resumed run is not the uninterrupted one"
+    )
+    print(note, file=sys.stderr)
+    return note

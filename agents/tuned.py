@@ -1,11 +1,13 @@
 """The tuned classical agents: their search spaces, designs, stability screen and file format.
 
-A study (:mod:`agents.tune`, ``train.py tune``) searches the design parameters of the PID or the
-H-infinity agent; this module turns a point of the search (``params``, plain floats) into a
-design (plain JSON), screens the design's nominal loop before any episode runs, builds the
-agent, and reads and writes the study's ``tuned.json``. The agents ``pid-tuned=DIR`` and
-``hinf-tuned=DIR`` (registered in :mod:`agents`) are built from that file, by the same code the
-study scored each candidate with: the loaded agent is the one the study scored, bit for bit.
+A study (:mod:`agents.tune`, ``train.py tune``) searches the design parameters of the PID, the
+H-infinity agent or one of the two feedforward + PID agents; this module turns a point of the
+search (``params``, plain floats) into a design (plain JSON), screens the design's nominal loop
+before any episode runs, builds the agent, and reads and writes the study's ``tuned.json``. The
+agents ``pid-tuned=DIR``, ``hinf-tuned=DIR``, ``ff-disturbance-tuned=DIR`` and
+``ff-inverse-dynamics-tuned=DIR`` (registered in :mod:`agents`) are built from that file, by the
+same code the study scored each candidate with: the loaded agent is the one the study scored,
+bit for bit.
 
 Search spaces (every parameter log-uniform; docs/tuning.md says why):
 
@@ -13,6 +15,10 @@ Search spaces (every parameter log-uniform; docs/tuning.md says why):
   the rule's pole-placement bandwidth omega_n (:func:`controllers.tuning.tune_tracking_pid`:
   K_p = 3 M w^2, K_i = M w^3, K_d = 3 M w - d, triple real pole), and ``tf_c`` (0.01-2 s), the
   derivative filter T_f. The rule is every scale 1 and T_f = dt (the ``pid`` agent).
+* The feedforward agents (``ff-disturbance``, ``ff-inverse-dynamics``,
+  :mod:`agents.classical`), the PID's 8 parameters: they are the PID with the same gains plus a
+  feedforward term that has no design parameter, so the search, the rule (their own gains) and
+  the stability screen (the feedforward is outside the loop) are the PID's.
 * H-infinity, 6 parameters: ``bandwidth_c`` (0.1-5 rad/s), the corner w_b of W_S per channel,
   ``w_ks`` (1e-3-0.5), the weight on the normalised command, and ``shift`` (0.02-0.4 rad/s),
   the guaranteed decay rate (:func:`controllers.hinf.design_tracking_hinf`). The rule is the
@@ -27,7 +33,8 @@ channel with the fins' lags, backward-Euler PID); the H-infinity's is its synthe
 unstable, continuous or sampled (:class:`controllers.hinf.HinfDesignError`).
 
 File (``tuned.json``, format :data:`FORMAT`): the study's record (:mod:`agents.tune`) with
-``agent`` ("pid" or "hinf"), ``dt`` and ``design``: for the PID the four gains per channel
+``agent`` (one of :data:`AGENTS`), ``dt`` and ``design``: for the PID and the feedforward
+agents the four gains per channel
 (``kp``, ``ki``, ``kd``, ``tf``) and the ``omega_n`` they come from; for the H-infinity the
 design parameters (``bandwidth`` x4, ``w_ks``, ``shift``) and, for the record and a check at
 load, the discrete controllers' matrices (``controllers``: A, B, C, D, aw per channel) and the
@@ -60,11 +67,15 @@ __all__ = [
     "read_tuned",
     "build_pid_tuned",
     "build_hinf_tuned",
+    "build_ff_disturbance_tuned",
+    "build_ff_inverse_dynamics_tuned",
 ]
 
 FORMAT = "bauv-tuned/1"
 TUNED_FILE = "tuned.json"
-AGENTS = ("pid", "hinf")
+AGENTS = ("pid", "hinf", "ff-disturbance", "ff-inverse-dynamics")
+#: The agents whose design is the PID's gains (the feedforward agents add a term outside the loop).
+PID_FAMILY = ("pid", "ff-disturbance", "ff-inverse-dynamics")
 CHANNELS = ("x", "y", "z", "psi")
 
 #: The least phase margin (deg) and gain margin (factor) a candidate's nominal loop must keep in
@@ -89,7 +100,7 @@ _HINF_RULE = {"bandwidth": 0.7, "w_ks": 0.02, "shift": 0.1}
 
 def search_space(agent: str) -> dict[str, tuple[float, float]]:
     """``{parameter: (low, high)}``, every one searched log-uniform."""
-    return dict(_PID_SPACE if _agent(agent) == "pid" else _HINF_SPACE)
+    return dict(_PID_SPACE if _family(agent) == "pid" else _HINF_SPACE)
 
 
 def _agent(agent: str) -> str:
@@ -98,9 +109,16 @@ def _agent(agent: str) -> str:
     return choice("agent", agent, AGENTS)
 
 
+def _family(agent: str) -> str:
+    """The design family: "pid" for the agents designed by the PID's gains (:data:`PID_FAMILY`),
+    else "hinf"."""
+    return "pid" if _agent(agent) in PID_FAMILY else "hinf"
+
+
 def rule_params(agent: str, dt: float) -> dict[str, float]:
-    """The point of the search that is the agent's own design rule (``pid`` or ``hinf``)."""
-    if _agent(agent) == "pid":
+    """The point of the search that is the agent's own design rule (the registered agent of the
+    same name: its gains, or the H-infinity's default weights)."""
+    if _family(agent) == "pid":
         return {
             **{f"omega_scale_{c}": 1.0 for c in CHANNELS},
             **{f"tf_{c}": float(dt) for c in CHANNELS},
@@ -136,15 +154,15 @@ def _rule_omega(dt: float) -> tuple[float, ...]:
 def make_design(agent: str, params: dict, dt: float) -> dict:
     """The design (plain JSON) of a point of the search; raises what the design raises.
 
-    PID: ``omega_n = scale x rule`` per channel and the pole-placement gains of the nominal
+    PID (and the feedforward agents, whose gains are the PID's): ``omega_n = scale x rule`` per
+    channel and the pole-placement gains of the nominal
     channel (:func:`controllers.tuning.pole_placement_gains`), with T_f per channel. H-infinity:
     the design parameters, and (built here, so that a synthesis that fails fails here) the
     discrete controllers and gammas.
     """
-    agent = _agent(agent)
     _check_params(agent, params)
     dt = float(dt)
-    if agent == "pid":
+    if _family(agent) == "pid":
         from bauv_env.params import HullParams
         from controllers.models import channel_models
         from controllers.tuning import pole_placement_gains
@@ -217,8 +235,9 @@ def _check_params(agent: str, params) -> None:
 
 def screen(agent: str, design: dict, dt: float) -> str | None:
     """None if the design's nominal loop is stable with margins in every channel, else why not
-    (one line): the rejection of a candidate before any episode runs."""
-    if _agent(agent) == "pid":
+    (one line): the rejection of a candidate before any episode runs. A feedforward agent is
+    judged on its PID's loop: its feedforward term is outside the loop."""
+    if _family(agent) == "pid":
         from bauv_env.params import HullParams
         from controllers.models import channel_models
         from controllers.tuning import channel_closed_loop_poles, pid_loop_margins
@@ -266,12 +285,23 @@ def _pid_gains(design: dict, source: str):
 
 
 def build_agent(env, agent: str, design: dict, *, source: str = "tuned"):
-    """The agent of a design: a :class:`~agents.classical.PIDAgent` with its gains, or a
-    :class:`~agents.classical.HinfAgent` with its design parameters. Batched, as they are."""
-    from .classical import HinfAgent, PIDAgent
+    """The agent of a design: a :class:`~agents.classical.PIDAgent` (or one of the feedforward
+    agents, its subclasses) with its gains, or a :class:`~agents.classical.HinfAgent` with its
+    design parameters. Batched, as they are."""
+    from .classical import (
+        DisturbanceFeedforwardAgent,
+        HinfAgent,
+        InverseDynamicsFeedforwardAgent,
+        PIDAgent,
+    )
 
-    if _agent(agent) == "pid":
-        return PIDAgent(env, gains=_pid_gains(design, source))
+    classes = {
+        "pid": PIDAgent,
+        "ff-disturbance": DisturbanceFeedforwardAgent,
+        "ff-inverse-dynamics": InverseDynamicsFeedforwardAgent,
+    }
+    if _family(agent) == "pid":
+        return classes[agent](env, gains=_pid_gains(design, source))
     return HinfAgent(env, design=_hinf_keys(design))
 
 
@@ -301,7 +331,8 @@ def _numbers(file, where, value, n=4, positive=False):
 
 def read_tuned(path, agent: str | None = None) -> dict:
     """The record of ``path`` (a study folder or its ``tuned.json``), checked: format, agent
-    (``agent`` given: "pid"/"pid-tuned" or "hinf"/"hinf-tuned", the one it must hold), dt and
+    (``agent`` given: "pid"/"pid-tuned", "hinf"/"hinf-tuned", "ff-disturbance"/
+    "ff-disturbance-tuned", ...: the one it must hold), dt and
     the design's numbers. ValueError naming the file otherwise."""
     with user_input():
         file = _file_of(path)
@@ -339,7 +370,7 @@ def read_tuned(path, agent: str | None = None) -> dict:
             raise ValueError(
                 f"{str(file)!r} holds no design (the study completed no trial?): got {design!r}"
             )
-        if kind == "pid":
+        if kind in PID_FAMILY:
             for k in ("kp", "ki", "kd", "tf"):
                 _numbers(file, f"design.{k}", design.get(k))
         else:
@@ -362,15 +393,32 @@ def _check_dt(env, data, file) -> None:
         )
 
 
+def _build_pid_family(env, kind: str, path):
+    data = read_tuned(path, kind)
+    with user_input():
+        _check_dt(env, data, _file_of(path))
+        agent = build_agent(env, kind, data["design"], source=f"tuned: {_file_of(path)}")
+    agent.tuned = data
+    return agent
+
+
 def build_pid_tuned(env, *, path=None, allow_pickle: bool = False):
     """``pid-tuned=DIR``: a PIDAgent with the gains a study saved (``allow_pickle`` is
     accepted, as by every ``NAME=PATH`` agent, and means nothing here: the file is JSON)."""
-    data = read_tuned(path, "pid")
-    with user_input():
-        _check_dt(env, data, _file_of(path))
-    agent = build_agent(env, "pid", data["design"], source=f"tuned: {_file_of(path)}")
-    agent.tuned = data
-    return agent
+    return _build_pid_family(env, "pid", path)
+
+
+def build_ff_disturbance_tuned(env, *, path=None, allow_pickle: bool = False):
+    """``ff-disturbance-tuned=DIR``: the paper's feedforward + PID with the gains a study of
+    ``train.py tune --agent ff-disturbance`` saved (needs ``observe_current=True``)."""
+    return _build_pid_family(env, "ff-disturbance", path)
+
+
+def build_ff_inverse_dynamics_tuned(env, *, path=None, allow_pickle: bool = False):
+    """``ff-inverse-dynamics-tuned=DIR``: the inverse-dynamics feedforward + PID with the gains a
+    study of ``train.py tune --agent ff-inverse-dynamics`` saved (needs
+    ``observe_current=True``)."""
+    return _build_pid_family(env, "ff-inverse-dynamics", path)
 
 
 def build_hinf_tuned(env, *, path=None, allow_pickle: bool = False):

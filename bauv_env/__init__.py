@@ -7,6 +7,7 @@
 
     env = gym.make("BAUV-Lemniscate-v0")                     # figure-eight, no current
     env = bauv_env.make("BAUV-Helix-v0", omega=0.1)          # keeps one period per episode
+    env = gym.make("BAUV-ReferenceMix-v0")                   # a reference drawn per episode
     venv = gym.make_vec("BAUV-Lemniscate-v0", num_envs=64,
                         vectorization_mode="vector_entry_point")
 
@@ -36,6 +37,12 @@ ENV_IDS: dict[str, dict] = {
     "BAUV-Helix-v0": {"trajectory": "helix", "current": "none"},
     "BAUV-HelixCurrent-v0": {"trajectory": "helix", "current": "gauss-markov"},
     "BAUV-Step-v0": {"trajectory": "step", "current": "none"},
+    # the held-out survey pattern, never in the mix (docs/model.md §5.4)
+    "BAUV-Lawnmower-v0": {"trajectory": "lawnmower", "current": "none"},
+    "BAUV-LawnmowerCurrent-v0": {"trajectory": "lawnmower", "current": "gauss-markov"},
+    # a reference drawn per episode, 60 s each (bauv_env.reference_mix)
+    "BAUV-ReferenceMix-v0": {"trajectory": "mix", "current": "none"},
+    "BAUV-ReferenceMixCurrent-v0": {"trajectory": "mix", "current": "gauss-markov"},
 }
 
 

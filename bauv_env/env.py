@@ -3,6 +3,8 @@ the task step (:mod:`bauv_env.step`), which it runs on Python floats."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -12,6 +14,7 @@ from .elementwise import SCALAR
 from .observation import ground_velocity_body
 from .params import CAPACITIES
 from .plant import draw_noise, episode_current, episode_plant, extend_noise
+from .reference_mix import reference_stream
 from .scenario import ScenarioDistribution, scenario_stream
 from .step import Signals, TaskModel, initial_state, make_signals
 from .task import (
@@ -89,14 +92,19 @@ class BAUVEnv(gym.Env):
     ## Episode End
 
     Truncation after one period of the reference (the registry's ``max_episode_steps``:
-    100.5 s lemniscate, 41.9 s helix, 60 s step). Termination only for physical failure: the
-    position error exceeds ``max_error`` (20 m by default) or the state is not finite.
+    100.5 s lemniscate and lawnmower, 41.9 s helix, 60 s step and reference mix). Termination
+    only for physical failure: the position error exceeds ``max_error`` (20 m by default) or
+    the state is not finite.
 
     ## Arguments
 
-    ``trajectory`` ("lemniscate", "paper_literal", "helix", "circle", "step", or a callable
-    t -> (position, velocity, acceleration)), ``actuator`` ("fins", "ideal", "fins-resolved",
-    "fins-linear", "fins-linear-resolved"), ``current`` ("none", "constant", "gauss-markov"),
+    ``trajectory`` ("lemniscate", "paper_literal", "helix", "circle", "step", "lawnmower",
+    "mix", or a callable t -> (position, velocity, acceleration); "mix" draws the episode's
+    reference at every reset from the episode's reference stream, seeded by the reset seed:
+    a figure-eight, helix or circle of drawn size, speed, phase and mirroring, or a random
+    smooth reference, 60 s each, :mod:`bauv_env.reference_mix`), ``actuator`` ("fins",
+    "ideal", "fins-resolved", "fins-linear", "fins-linear-resolved"), ``current`` ("none",
+    "constant", "gauss-markov"),
     ``amplitude`` (m), ``omega`` (rad/s), ``dt`` (s, default 0.05), ``observe_current``
     (default True), ``render_mode`` ("human", "rgb_array"), ``n_preview``, ``preview_horizon``
     (s), ``random_offset`` (m), ``start`` ("rest", "on_reference"), ``munk``, ``linear``,
@@ -117,7 +125,9 @@ class BAUVEnv(gym.Env):
     rate), ``tau`` (4, the force the actuators delivered, mean over the step, N and N m),
     ``current`` (3, NED m/s), ``command`` (4, the clipped action), ``heading`` (rad); all of
     them true values. With a ``scenario``: ``scenario``, the episode's ``Scenario`` (for
-    scoring; it is not in the observation).
+    scoring; it is not in the observation). With ``trajectory="mix"``: ``trajectory``, the
+    episode's drawn reference (also ``env.reference``; its name and parameters:
+    :func:`bauv_env.reference_mix.describe_reference`).
 
     ## Version History
 
@@ -138,8 +148,17 @@ class BAUVEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float32)
         self.model = TaskModel(cfg, SCALAR)
-        # the whole horizon, or for a user callable what the first steps read (extended by step)
-        self.table = ReferenceTable(cfg.reference, cfg.dt, cfg.first_table_steps)
+        # The episode's reference: the task's, or (a mix) drawn at each reset from the
+        # reference stream, with its table.
+        self._mix = cfg.mix
+        self._reference_rng = None
+        if self._mix:
+            self.reference = self.table = None
+        else:
+            self.reference = cfg.reference
+            # the whole horizon, or for a user callable what the first steps read (extended
+            # by step)
+            self.table = ReferenceTable(cfg.reference, cfg.dt, cfg.first_table_steps)
         # the furthest row a step at k reads: its preview's last point
         self._reach = cfg.n_preview * cfg.preview_steps
         self._renderer = None
@@ -163,6 +182,8 @@ class BAUVEnv(gym.Env):
         check_keywords("reset options", options, ("initial_offset",), error=ValueError)
         cfg = self.config
         scenario = self._draw_scenario(seed)
+        if self._mix:
+            self._draw_reference(seed)
         self._current, self._current_end = draw_current(
             cfg, self.np_random, cfg.horizon_steps, spec=self._current_spec
         )
@@ -185,8 +206,9 @@ class BAUVEnv(gym.Env):
                 self.table.ensure(cfg.horizon_steps)  # the renderer draws the whole path
                 from .render import TrackingRenderer  # matplotlib only when rendering
 
+                config = replace(cfg, reference=self.reference) if self._mix else cfg
                 self._renderer = TrackingRenderer(
-                    self.config, self.table, human=self.render_mode == "human"
+                    config, self.table, human=self.render_mode == "human"
                 )
             self._renderer.reset()
             self._renderer.record(self._k, self._state, self._current[0])
@@ -265,6 +287,19 @@ class BAUVEnv(gym.Env):
         self.scenario = source
         return source
 
+    def _draw_reference(self, seed):
+        """The mix's reference for the new episode, drawn from the reference stream (seeded
+        by ``seed``, continued across resets without one), and its table."""
+        if seed is not None or self._reference_rng is None:
+            seed = self.np_random_seed if seed is None else seed
+            self._reference_rng = reference_stream(seed) if seed >= 0 else np.random.default_rng()
+        cfg = self.config
+        self.reference = cfg.reference.sample(self._reference_rng)
+        self.table = ReferenceTable(self.reference, cfg.dt, cfg.horizon_steps)
+        if self._renderer is not None:  # it drew the last episode's reference: a new one
+            self._renderer.close()
+            self._renderer = None
+
     def _extend_current(self, k):
         # Beyond the tabulated horizon (no TimeLimit): continue the realisation, same RNG.
         self._current, self._current_end = extend_current(
@@ -319,6 +354,8 @@ class BAUVEnv(gym.Env):
         }
         if self.scenario is not None:
             info["scenario"] = self.scenario  # for scoring; not in the observation
+        if self._mix:
+            info["trajectory"] = self.reference  # the episode's draw; not in the observation
         return info
 
     # -- rendering ----------------------------------------------------------------------------

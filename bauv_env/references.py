@@ -8,7 +8,10 @@ paper's tasks can be flown).
 Defaults are those of docs/model.md §5.1: the paper's shapes, time-scaled so that the peak
 force demand stays within 0.8 of what the fins can make along the path (docs/model.md §5.3: at
 the paper's omega = 1 rad/s the lemniscate needs 20x the available thrust): omega = 0.125 rad/s
-for the figure-eight, 0.14 for the circle, 0.15 for the helix.
+for the figure-eight, 0.14 for the circle, 0.15 for the helix. ``lawnmower`` is a survey
+pattern kept out of the training mix (the held-out shape of docs/model.md §5.4);
+:class:`SmoothRandom` is the mix's random smooth reference, drawn by
+:mod:`bauv_env.reference_mix`, whose ``"mix"`` :func:`make_reference` also builds.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import numpy as np
 
 from .inverse_dynamics import inverse_dynamics
 from .params import CAPACITIES, HullParams
-from .validation import describe, did_you_mean, real, real_array
+from .validation import describe, did_you_mean, integer, real, real_array
 
 __all__ = [
     "Reference",
@@ -30,6 +33,8 @@ __all__ = [
     "Helix",
     "Circle",
     "Step",
+    "Lawnmower",
+    "SmoothRandom",
     "REFERENCES",
     "make_reference",
     "CallableReference",
@@ -235,12 +240,162 @@ class Step(Reference):
         return ones * target, ones * np.zeros(3), ones * np.zeros(3)
 
 
+@dataclass(frozen=True)
+class Lawnmower(Reference):
+    """A boustrophedon survey: legs along x, each the next track over in y, with rounded turns.
+
+    With theta = omega t, g = asin(k) and W the track spacing (docs/model.md §5.4):
+    x = A asin(k sin theta) / g, a triangle wave rounded at its peaks (k -> 1: straight legs at
+    constant speed, sharp reversals); y = (W / pi) (theta + sum_j c_j sin(2 j theta) / j), a
+    staircase whose rate (W / pi) omega h(theta), h = sin^(2n) theta / mean(sin^(2n)), is
+    zero at mid-leg and peaks where x turns back (c_j = (-1)^j C(2n, n - j) / C(2n, n)); z = 0.
+    Every term is analytic (C-infinity). It starts at the origin at mid-leg heading north; one
+    period, 2 pi / omega, flies two legs and two turns and ends 2 W further east.
+
+    The default: legs 20 m long (A = 10 m), 3 m apart, k = 0.9, n = 3, omega = 0.0625 rad/s
+    (period 100.5 s, as the figure-eight's): 0.50 m/s along the legs, peak accelerations
+    0.072 m/s^2 in x (where the path turns back in x, u_r = 0) and 0.019 m/s^2 in y; worst
+    demand 0.71 of the fins' capacity (0.44 of the command range).
+    """
+
+    amplitude: float = 10.0  # m, half the leg length
+    spacing: float = 3.0  # m, between adjacent legs
+    omega: float = 0.0625  # rad/s
+    sharpness: float = 0.9  # k in (0, 1): how straight the legs are
+    turn_order: int = 3  # n >= 1: how much of the track change is made in the turns
+    name = "lawnmower"
+
+    def __post_init__(self):
+        _check(self, "amplitude", positive=True)
+        _check(self, "spacing", positive=True)
+        _check(self, "omega", positive=True)
+        _check(self, "sharpness", positive=True)
+        if not self.sharpness < 1.0:
+            raise ValueError(f"Lawnmower.sharpness must be < 1, got {self.sharpness!r}")
+        n = integer("Lawnmower.turn_order", self.turn_order, minimum=1, maximum=20)
+        object.__setattr__(self, "turn_order", n)
+        c0 = math.comb(2 * n, n)
+        coef = tuple((-1) ** j * math.comb(2 * n, n - j) / c0 for j in range(1, n + 1))
+        object.__setattr__(self, "_coef", coef)
+
+    @property
+    def period(self) -> float:
+        return 2.0 * math.pi / self.omega
+
+    def __call__(self, t):
+        t = _t(t)
+        A, w, k = self.amplitude, self.omega, self.sharpness
+        g = math.asin(k)
+        theta = w * t
+        s, c = np.sin(theta), np.cos(theta)
+        q = 1.0 - k * k * s * s
+        x = A / g * np.arcsin(k * s)
+        vx = A * w * k / g * c / np.sqrt(q)
+        ax = A * w * w * k * (k * k - 1.0) / g * s / q**1.5
+        y, vy, ay = theta.copy(), np.ones_like(theta), np.zeros_like(theta)
+        for j, cj in enumerate(self._coef, start=1):
+            s2, c2 = np.sin(2 * j * theta), np.cos(2 * j * theta)
+            y = y + cj / j * s2
+            vy = vy + 2.0 * cj * c2
+            ay = ay - 4.0 * j * cj * s2
+        W = self.spacing / math.pi
+        zero = np.zeros_like(t)
+        return (
+            _stack(x, W * y, zero),
+            _stack(vx, W * w * vy, zero),
+            _stack(ax, W * w * w * ay, zero),
+        )
+
+
+def _components(name, value) -> tuple:
+    """A (3, K) table of finite reals as a tuple of 3 tuples of K floats."""
+    array = real_array(name, value, "(3, K)").astype(float)
+    if array.ndim != 2 or array.shape[0] != 3 or array.shape[1] < 1:
+        raise ValueError(f"{name} must have shape (3, K), K >= 1, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be finite, got {describe(value)}")
+    return tuple(tuple(float(v) for v in row) for row in array)
+
+
+@dataclass(frozen=True)
+class SmoothRandom(Reference):
+    """A smooth wander: per axis a drift and a sum of K sinusoids, starting at the origin.
+
+    p_i(t) = d_i t + sum_k A_ik (sin(w_ik t + phi_ik) - sin phi_ik), so v_i = d_i +
+    sum_k A_ik w_ik cos(.), a_i = -sum_k A_ik w_ik^2 sin(.): analytic, and bounded for every t
+    by :meth:`speed_bound` (|d_i| + sum_k |A_ik| w_ik) and :meth:`acceleration_bound`
+    (sum_k |A_ik| w_ik^2). Drawn by :func:`bauv_env.reference_mix.draw_smooth` within the
+    mix's bounds (docs/model.md §5.4); ``duration`` (s) is its episode (``period``).
+    """
+
+    amplitudes: tuple  # (3, K) m
+    omegas: tuple  # (3, K) rad/s, > 0
+    phases: tuple  # (3, K) rad
+    drift: tuple = (0.0, 0.0, 0.0)  # m/s
+    duration: float = 60.0  # s
+    name = "smooth"
+
+    def __post_init__(self):
+        amplitudes = _components("SmoothRandom.amplitudes", self.amplitudes)
+        omegas = _components("SmoothRandom.omegas", self.omegas)
+        phases = _components("SmoothRandom.phases", self.phases)
+        if not len(amplitudes[0]) == len(omegas[0]) == len(phases[0]):
+            raise ValueError(
+                "SmoothRandom.amplitudes, omegas and phases must have the same shape (3, K)"
+            )
+        if min(min(row) for row in omegas) <= 0:
+            raise ValueError(f"SmoothRandom.omegas must be > 0, got {describe(self.omegas)}")
+        drift = real_array("SmoothRandom.drift", self.drift, "(3,)").astype(float)
+        if drift.shape != (3,) or not np.all(np.isfinite(drift)):
+            raise ValueError(f"SmoothRandom.drift must be 3 finite numbers, got {describe(drift)}")
+        for field_name, value in (
+            ("amplitudes", amplitudes),
+            ("omegas", omegas),
+            ("phases", phases),
+            ("drift", tuple(float(v) for v in drift)),
+        ):
+            object.__setattr__(self, field_name, value)
+        _check(self, "duration", positive=True)
+        A, w, phi = np.array(amplitudes), np.array(omegas), np.array(phases)
+        object.__setattr__(self, "_w", w)
+        object.__setattr__(self, "_phi", phi)
+        object.__setattr__(self, "_A", A)
+        object.__setattr__(self, "_Aw", A * w)
+        object.__setattr__(self, "_Aww", A * w * w)
+        object.__setattr__(self, "_sin0", A * np.sin(phi))
+        object.__setattr__(self, "_d", drift)
+
+    @property
+    def period(self) -> float:
+        return self.duration
+
+    def speed_bound(self) -> np.ndarray:
+        """(3,) m/s: |v_i(t)| <= |d_i| + sum_k |A_ik| w_ik for every t."""
+        return np.abs(self._d) + np.abs(self._Aw).sum(axis=1)
+
+    def acceleration_bound(self) -> np.ndarray:
+        """(3,) m/s^2: |a_i(t)| <= sum_k |A_ik| w_ik^2 for every t."""
+        return np.abs(self._Aww).sum(axis=1)
+
+    def __call__(self, t):
+        t = _t(t)
+        arg = t[..., None, None] * self._w + self._phi  # (..., 3, K)
+        s, c = np.sin(arg), np.cos(arg)
+        d = self._d
+        return (
+            (self._A * s - self._sin0).sum(axis=-1) + d * t[..., None],
+            (self._Aw * c).sum(axis=-1) + d,
+            -(self._Aww * s).sum(axis=-1),
+        )
+
+
 REFERENCES: dict[str, type[Reference]] = {
     "lemniscate": Lemniscate,
     "paper_literal": PaperLemniscate,
     "helix": Helix,
     "circle": Circle,
     "step": Step,
+    "lawnmower": Lawnmower,
 }
 
 
@@ -282,9 +437,22 @@ def make_reference(trajectory="lemniscate", **kwargs) -> Reference:
     """Build a reference by name (``REFERENCES``) with keyword overrides, or wrap a callable.
 
     Keywords a reference does not take are rejected, naming the reference and what it takes.
+    ``"mix"`` is the reference mix (:class:`bauv_env.reference_mix.ReferenceMix`, a reference
+    drawn per episode; its keywords are ``weights`` and ``duration``).
     """
-    if isinstance(trajectory, Reference):
+    from .reference_mix import ReferenceMix  # it builds on this module
+
+    if isinstance(trajectory, (Reference, ReferenceMix)):
         return trajectory
+    if trajectory == "mix":
+        accepted = set(ReferenceMix.__dataclass_fields__)
+        unknown = set(kwargs) - accepted
+        if unknown:
+            raise ValueError(
+                f"reference 'mix' takes {sorted(accepted)}, got unknown {sorted(unknown)} "
+                "(the mix draws each episode's shape, amplitude and omega itself)"
+            )
+        return ReferenceMix(**kwargs)
     if callable(trajectory):
         return CallableReference(trajectory, **kwargs)
     if not isinstance(trajectory, str):
@@ -293,8 +461,8 @@ def make_reference(trajectory="lemniscate", **kwargs) -> Reference:
         )
     if trajectory not in REFERENCES:
         raise ValueError(
-            f"trajectory must be one of {tuple(REFERENCES)} or a callable, got {trajectory!r}"
-            f"{did_you_mean(trajectory, REFERENCES)}"
+            f"trajectory must be one of {(*REFERENCES, 'mix')} or a callable, got "
+            f"{trajectory!r}{did_you_mean(trajectory, (*REFERENCES, 'mix'))}"
         )
     cls = REFERENCES[trajectory]
     accepted = set(cls.__dataclass_fields__)

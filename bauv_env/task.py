@@ -21,6 +21,7 @@ from .hull import HullModel, LinearHull
 from .observation import ObservationLayout, make_layout
 from .params import CaudalFinParams, CurrentParams, DorsalFinParams, HullParams, SimParams
 from .plant import check_scenario_source
+from .reference_mix import ReferenceMix
 from .references import Reference, make_reference
 from .reward import RewardWeights
 from .scenario import as_scenario_source, scenario_groups
@@ -42,6 +43,7 @@ __all__ = [
     "MAX_SUBSTEPS",
     "MAX_VECTOR_TABLE_BYTES",
     "CALLABLE_CHUNK_STEPS",
+    "REFERENCE_WINDOW_STEPS",
     "check_vector_size",
     "initial_offsets",
 ]
@@ -78,13 +80,24 @@ MAX_VECTOR_TABLE_BYTES = 4 * 2**30
 # default dt), then doubling as the episode runs on (ReferenceTable.ensure). The named
 # references are vectorised and tabulated over the whole horizon at once.
 CALLABLE_CHUNK_STEPS = 100
+# A reference drawn per episode (trajectory="mix") differs between the vector env's sub-envs,
+# so each has its own table: over a window of this many control steps (6.4 s at the default
+# dt; the preview's reach beyond), tabulated again from the present step when the episode runs
+# past it. (9 + 3 n_preview) x 129 float64, 18.6 kB a sub-env at the default preview, against
+# 182 kB for a whole 60 s episode (186 MB at 1024 sub-envs, beside their 31 MB of current);
+# a refill (about 0.1 ms, mostly the reference's evaluation) every 128 steps costs a few per
+# cent of the vector step.
+REFERENCE_WINDOW_STEPS = 128
 
 
 @dataclass(frozen=True)
 class TaskConfig:
-    """Everything that defines a BAUV task; built and validated by :func:`make_config`."""
+    """Everything that defines a BAUV task; built and validated by :func:`make_config`.
 
-    reference: Reference
+    ``reference`` is the task's reference, or a :class:`bauv_env.reference_mix.ReferenceMix`
+    from which the envs draw one per episode (:attr:`mix`)."""
+
+    reference: Reference | ReferenceMix
     actuator: str = "fins"
     current: str = "none"
     dt: float = 0.05
@@ -103,6 +116,11 @@ class TaskConfig:
     reward: RewardWeights = field(default_factory=RewardWeights)
     # None, a Scenario, a ScenarioDistribution, or (vector env) one per sub-env (a tuple)
     scenario: object = None
+
+    @property
+    def mix(self) -> bool:
+        """Whether the reference is drawn per episode (``trajectory="mix"``)."""
+        return isinstance(self.reference, ReferenceMix)
 
     @property
     def layout(self) -> ObservationLayout:
@@ -188,10 +206,11 @@ def make_config(
 ) -> TaskConfig:
     """Validate the env's keyword arguments and build a :class:`TaskConfig`.
 
-    ``trajectory`` is a reference name (``bauv_env.references.REFERENCES``) or a callable
+    ``trajectory`` is a reference name (``bauv_env.references.REFERENCES``), ``"mix"`` (a
+    reference drawn per episode, :class:`bauv_env.reference_mix.ReferenceMix`) or a callable
     t -> (position, velocity, acceleration); ``amplitude`` and ``omega`` override the
-    reference's defaults; ``preview_horizon`` is the time between preview points, in s;
-    ``scenario`` what differs from the nominal vehicle and sea
+    reference's defaults (not the mix's: it draws them); ``preview_horizon`` is the time
+    between preview points, in s; ``scenario`` what differs from the nominal vehicle and sea
     (:func:`bauv_env.scenario.as_scenario_source`).
     """
     choice("actuator", actuator, ACTUATOR_MODES)
@@ -240,7 +259,7 @@ def make_config(
         ref_kwargs["amplitude"] = real("amplitude", amplitude, positive=True)
     if omega is not None:
         ref_kwargs["omega"] = real("omega", omega, positive=True)
-    if isinstance(trajectory, Reference) and ref_kwargs:
+    if isinstance(trajectory, (Reference, ReferenceMix)) and ref_kwargs:
         raise ValueError(
             f"{', '.join(ref_kwargs)} cannot override a Reference instance "
             f"(trajectory={trajectory!r}), which carries its own values: pass the reference's "
@@ -342,14 +361,19 @@ def check_vector_size(config: TaskConfig, num_envs: int, max_episode_steps: int)
             f"max_episode_steps must be <= {MAX_EPISODE_STEPS} (every step of an episode is "
             f"tabulated), got {max_episode_steps!r}"
         )
-    # 3 current components per step, and 9 measurement errors where the sensors may err
+    # 3 current components per step, 9 measurement errors where the sensors may err, and (a
+    # mix) the reference's observed rows (p, v, a, the preview points) over each one's window
     components = 3 + (9 if "sensing" in scenario_groups(config.scenario) else 0)
     nbytes = num_envs * (max_episode_steps + config.reach + 1) * components * 8
+    if config.mix:
+        window = min(max_episode_steps, REFERENCE_WINDOW_STEPS) + 1
+        nbytes += num_envs * window * (9 + 3 * config.n_preview) * 8
     if nbytes > MAX_VECTOR_TABLE_BYTES:
         raise ValueError(
             f"num_envs = {num_envs} with max_episode_steps = {max_episode_steps} (and a preview "
             f"reach of {config.reach} steps) needs {nbytes / 1e9:.3g} GB for the sub-envs' "
-            f"current and sensor-noise tables; at most {MAX_VECTOR_TABLE_BYTES / 2**30:g} GiB: "
+            f"current, sensor-noise and reference tables; at most "
+            f"{MAX_VECTOR_TABLE_BYTES / 2**30:g} GiB: "
             "use fewer envs or shorter episodes"
         )
 

@@ -14,6 +14,7 @@ after an episode ends returns the first observation of the next one (reward 0).
 from __future__ import annotations
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 from gymnasium import spaces
@@ -26,6 +27,7 @@ from .elementwise import ARRAY
 from .observation import ground_velocity_body
 from .params import CAPACITIES
 from .plant import NOISE_COMPONENTS, BatchPlant, draw_noise, episode_current, extend_noise
+from .reference_mix import reference_stream
 from .scenario import (
     Scenario,
     ScenarioDistribution,
@@ -35,6 +37,7 @@ from .scenario import (
 )
 from .step import Signals, TaskModel, initial_state, make_signals
 from .task import (
+    REFERENCE_WINDOW_STEPS,
     START_MODES,
     ReferenceTable,
     check_task_keywords,
@@ -62,6 +65,10 @@ class BAUVVectorEnv(VectorEnv):
     ``start`` ("rest" or "on_reference") is one for every sub-env or a list of one per sub-env
     (sub-env i then draws its start as a single env made with ``start=start[i]``);
     ``starts`` holds each sub-env's, and ``config.start`` is sub-env 0's.
+    With ``trajectory="mix"`` each sub-env draws its own reference at each of its resets, as a
+    single env seeded the same draws it; ``references`` holds each sub-env's present one (and
+    ``info["trajectory"]`` them all). A fixed reference is tabulated once for all sub-envs
+    (``table``); a drawn one over a window of each sub-env's episode, slid on as it runs.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -102,24 +109,34 @@ class BAUVVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.model = TaskModel(cfg, ARRAY)
         horizon = self.max_episode_steps + cfg.n_preview * cfg.preview_steps
-        self.table = ReferenceTable(cfg.reference, cfg.dt, horizon)
         self._horizon = horizon
         n = self.num_envs
         # Component-major tables read with np.take (several times cheaper than fancy
         # indexing). The reference on the control grid, one row per observed component: column
-        # k holds p_ref, v_ref, a_ref at t_k and p_ref at each preview time t_k + j T_p.
-        tab = self.table
-        preview = [
-            tab.position[j * cfg.preview_steps : j * cfg.preview_steps + self.max_episode_steps + 1]
-            for j in range(1, cfg.n_preview + 1)
-        ]
-        rows = self.max_episode_steps + 1
-        self._reference_t = np.ascontiguousarray(
-            np.concatenate(
-                [tab.position[:rows], tab.velocity[:rows], tab.acceleration[:rows], *preview],
-                axis=1,
-            ).T
-        )  # (9 + 3 n_preview, max_episode_steps + 1)
+        # k holds p_ref, v_ref, a_ref at t_k and p_ref at each preview time t_k + j T_p. A
+        # fixed reference: one table (9 + 3 n_preview, max_episode_steps + 1) for all, read at
+        # column k. A mix: a block of window + 1 columns per sub-env, sub-env i's step k at
+        # column i * (window + 1) + k - k0[i]; filled at its reset (k0 = 0) and again from the
+        # present step when a step passes its end (REFERENCE_WINDOW_STEPS: whole episodes
+        # would take 186 MB at 1024 sub-envs, the windows 19 MB).
+        self._mix = cfg.mix
+        if self._mix:
+            self.table = None
+            self.references = [None] * n
+            self._reference_rngs = [np.random.default_rng() for _ in range(n)]
+            self._window = min(self.max_episode_steps, REFERENCE_WINDOW_STEPS)
+            width = self._window + 1
+            self._reference_t = np.zeros((9 + 3 * cfg.n_preview, n * width))
+            self._reference_base = np.arange(n) * width
+            self._reference_k0 = np.zeros(n, dtype=np.int64)
+        else:
+            tab = self.table = ReferenceTable(cfg.reference, cfg.dt, horizon)
+            self.references = [cfg.reference] * n
+            self._reference_t = np.ascontiguousarray(
+                self._reference_columns(
+                    tab.position, tab.velocity, tab.acceleration, self.max_episode_steps + 1
+                )
+            )
         # Every sub-env's current: sub-env i's step k at column i * (horizon + 1) + k.
         self._current_t = np.zeros((3, n * (horizon + 1)))
         self._current_base = np.arange(n) * (horizon + 1)
@@ -132,6 +149,17 @@ class BAUVVectorEnv(VectorEnv):
         self._needs_reset = np.zeros(n, dtype=bool)
         self._started = False
         self._init_scenarios(cfg.scenario)
+
+    def _reference_columns(self, position, velocity, acceleration, columns) -> np.ndarray:
+        """(9 + 3 n_preview, columns): the rows of ``_reference_t`` from the reference tabulated
+        on consecutive steps (``position`` over ``columns`` plus the preview's reach)."""
+        steps = self.config.preview_steps
+        preview = [
+            position[j * steps : j * steps + columns] for j in range(1, self.config.n_preview + 1)
+        ]
+        return np.concatenate(
+            [position[:columns], velocity[:columns], acceleration[:columns], *preview], axis=1
+        ).T
 
     def _init_scenarios(self, source):
         n, cfg = self.num_envs, self.config
@@ -199,14 +227,17 @@ class BAUVVectorEnv(VectorEnv):
             self._rngs[i] = seeding.np_random(seed)[0]
             if self._with_scenario:
                 self._scenario_rngs[i] = scenario_stream(seed)
+            if self._mix:
+                self._reference_rngs[i] = reference_stream(seed)
         rng = self._rngs[i]
         scenario = self._draw_scenario(i)
+        table = self._draw_reference(i) if self._mix else self.table  # (its start: row 0)
         spec = self._current_specs[i]
         # As a single env draws it (its horizon, then the start), continued over this env's
         # own horizon as a single env continues it when it runs on past one period.
         cfg = self.config
         current, end = draw_current(cfg, rng, cfg.horizon_steps, spec=spec)
-        eta, velocity_ground = draw_start(self._start_configs[i], rng, self.table, offset, scenario)
+        eta, velocity_ground = draw_start(self._start_configs[i], rng, table, offset, scenario)
         current, _ = extend_current(cfg, rng, current, end, self._horizon + 1, spec=spec)
         current = current[: self._horizon + 1]
         start = self._current_base[i]
@@ -240,10 +271,44 @@ class BAUVVectorEnv(VectorEnv):
         self.scenarios[i] = source
         return source
 
+    def _draw_reference(self, i) -> SimpleNamespace:
+        """Sub-env i's reference for its new episode, drawn from its reference stream as a
+        single env draws it, and its first window; returns the window's position and
+        velocity (row 0: the start)."""
+        self.references[i] = self.config.reference.sample(self._reference_rngs[i])
+        return self._fill_window(i, 0)
+
+    def _fill_window(self, i, k0: int) -> SimpleNamespace:
+        """Tabulate sub-env i's reference on steps k0 .. k0 + window (and the preview's reach)
+        into its block of ``_reference_t``: t_k = k dt evaluated as the single env's table
+        evaluates it, so the same numbers."""
+        cfg, columns = self.config, self._window + 1
+        t = np.arange(k0, k0 + columns + cfg.reach) * cfg.dt
+        position, velocity, acceleration = self.references[i](t)
+        start = self._reference_base[i]
+        self._reference_t[:, start : start + columns] = self._reference_columns(
+            position, velocity, acceleration, columns
+        )
+        self._reference_k0[i] = k0
+        return SimpleNamespace(position=position, velocity=velocity)
+
+    def _reference_at(self, k) -> np.ndarray:
+        """The rows of ``_reference_t`` at each sub-env's step k: one table for all, or (a
+        mix) each sub-env's window, slid on to start at k where k has passed its end."""
+        if not self._mix:
+            return np.take(self._reference_t, k, axis=1)
+        offset = k - self._reference_k0
+        past = offset > self._window
+        if past.any():
+            for i in np.flatnonzero(past):
+                self._fill_window(i, int(k[i]))
+            offset = k - self._reference_k0
+        return np.take(self._reference_t, self._reference_base + offset, axis=1)
+
     def _gather(self, k) -> Signals:
         """The exogenous signals at each sub-env's step k (components of shape (N,)), kept in
         ``_signals`` for the next step's hull, which needs the current at the same k."""
-        ref = np.take(self._reference_t, k, axis=1)  # rows as in _reference_t
+        ref = self._reference_at(k)  # rows as in _reference_t
         preview = [ref[3 * j : 3 * j + 3] for j in range(3, 3 + self.config.n_preview)]
         columns = self._current_base + k
         current = np.take(self._current_t, columns, axis=1)
@@ -329,6 +394,10 @@ class BAUVVectorEnv(VectorEnv):
             scenarios = np.empty(self.num_envs, dtype=object)
             scenarios[:] = self.scenarios
             info["scenario"] = scenarios
+        if self._mix:  # each sub-env's drawn reference; not in the observation
+            references = np.empty(self.num_envs, dtype=object)
+            references[:] = self.references
+            info["trajectory"] = references
         return info
 
 

@@ -116,8 +116,10 @@ def bench_ppo(seconds: float = 10.0, env_id: str = ENV_ID) -> list[dict]:
         ``name``, ``env_id``, ``vec_env``, ``n_envs``, ``steps_per_s`` (control steps, i.e.
         env steps, per second: SB3's decisions times the action repeat) and ``ratio`` (to PPO
         on Pendulum-v1 with the default n_envs and settings, action repeat included, in a
-        DummyVecEnv). The defaults' row also holds ``to_one_group``: its steps/s over those
-        of one group of as many envs (the goal of issue #15: within 10 %).
+        DummyVecEnv). The last row is a residual run's (the defaults with the
+        ff-inverse-dynamics agent inside the envs). The defaults' row also holds
+        ``to_one_group``: its steps/s over those of one group of as many envs (the goal of
+        issue #15: within 10 %).
     """
     import torch
 
@@ -141,6 +143,9 @@ def bench_ppo(seconds: float = 10.0, env_id: str = ENV_ID) -> list[dict]:
     configs.append(("SubprocVecEnv x4", env_id, "subproc", 4, single, True))
     for k in (1, 8):
         configs.append((f"native x{k}", env_id, "native", k, single, True))
+    # a residual run: the base agent acts inside the envs every control step (agents.residual)
+    residual = {**hp, "residual": {"base": "ff-inverse-dynamics"}}
+    configs.append(("defaults + residual on ff-ID", env_id, hp["vec_env"], n, residual, True))
     rows = []
     for name, eid, vec, k, settings, merge in configs:
         rate = measure(eid, vec, k, seconds, settings, merge_groups=merge)

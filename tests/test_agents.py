@@ -6,6 +6,7 @@ agent is tested here without editing this file.
 
 import ast
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -318,6 +319,7 @@ def test_cli_help_lists_the_registered_agents():
     from agents.cli import build_parser
 
     sub = build_parser()._subparsers._group_actions[0].choices["evaluate"]
-    text = sub.format_help()
+    # argparse wraps the help at spaces and hyphens: compare it with the line breaks undone
+    text = re.sub(r"\s+", " ", sub.format_help()).replace("- ", "-")
     for name in agent_names():
         assert agent_spec(name).usage in text

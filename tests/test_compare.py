@@ -83,6 +83,28 @@ def test_statistics_iqm_probability_and_missing():
     )  # seeded: reproducible
 
 
+def test_statistics_give_each_learned_agent_its_probability_of_improvement():
+    """Two learned agents (PPO and a residual): each gets P(improves) on every other agent;
+    the residual here is PPO's scores minus 10 (more than PPO's spread over runs, 2, and its
+    lead over the PID on the last seed, 7), so it improves on PPO and the PID on every pair."""
+    records = _records()
+    records += [
+        {**r, "agent": "residual-ppo", "itae": r["itae"] - 10, "itae_track": r["itae_track"] - 10}
+        for r in _records()
+        if r["agent"] == "ppo"
+    ]
+    agents = ["pid", "ppo", "residual-ppo"]
+    stats = statistics(records, agents, [ENV], SEEDS, learned=agents[1:], reps=200)
+    cell = stats["itae"][ENV]
+    assert cell["residual-ppo_improves_on"]["ppo"]["p"] == pytest.approx(1.0)
+    assert cell["ppo_improves_on"]["residual-ppo"]["p"] == pytest.approx(0.0)
+    assert cell["residual-ppo_improves_on"]["pid"]["p"] == pytest.approx(1.0)
+    assert (
+        "residual-ppo_improves_on"
+        not in statistics(records, agents, [ENV], SEEDS, reps=200)["itae"][ENV]
+    )
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -93,6 +115,8 @@ def test_statistics_iqm_probability_and_missing():
         (["--extra-agents", "pid"], "scored already"),
         (["--extra-agents", "feedforward=x"], "scored already"),  # an alias is the same agent
         (["--extra-agents", "pid-tuned=/nonexistent"], "/nonexistent"),
+        (["--residual", "ppo"], "--residual"),
+        (["--residual-timesteps", "0"], "--residual-timesteps"),
     ],
 )
 def test_bad_input_is_refused_before_any_work(tmp_path, capsys, argv, message):
@@ -120,7 +144,14 @@ def test_compare_end_to_end(tmp_path):
     records (the engine does not change a result)."""
     from agents.compare import COMPARE_ENV_IDS, compare
 
-    kw = {"total_timesteps": 4096, "seeds": [0], "train_seeds": [0, 1], "progress": False}
+    kw = {
+        "total_timesteps": 4096,
+        "seeds": [0],
+        "train_seeds": [0, 1],
+        "progress": False,
+        "residual": "ff-inverse-dynamics",
+        "residual_timesteps": 2048,
+    }
     text = compare(tmp_path / "one", workers=1, **kw)
     out = tmp_path / "one"
     assert (out / "report.md").read_text() == text
@@ -128,10 +159,15 @@ def test_compare_end_to_end(tmp_path):
         assert (out / f).stat().st_size > 0, f
     for s in (0, 1):
         assert (out / f"ppo-seed{s}" / "policy.json").is_file()
+        assert (out / f"residual-seed{s}" / "policy.json").is_file()
     records = json.loads((out / "records.json").read_text())
-    assert {r["train_seed"] for r in records if r["agent"] == "ppo"} == {0, 1}
-    assert len(records) == (4 + 2) * len(COMPARE_ENV_IDS)
-    assert "2 training seeds" in text and "P(PPO better)" in text
+    for learned in ("ppo", "residual-ppo"):
+        assert {r["train_seed"] for r in records if r["agent"] == learned} == {0, 1}
+    assert len(records) == (4 + 2 + 2) * len(COMPARE_ENV_IDS)
+    assert "2 training seeds" in text and "P(ppo better)" in text
+    assert "P(residual-ppo better)" in text and "## The residual on ff-inverse-dynamics" in text
+    stats = json.loads((out / "statistics.json").read_text())
+    assert "ff-inverse-dynamics" in stats["itae_track"][ENV]["residual-ppo_improves_on"]
     compare(tmp_path / "ray", workers=2, **kw)
     again = json.loads((tmp_path / "ray" / "records.json").read_text())
     assert again == records

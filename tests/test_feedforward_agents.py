@@ -126,10 +126,10 @@ def test_inverse_dynamics_agent_is_the_old_feedforward():
     and 1), bit for bit, from ``ff-inverse-dynamics`` on that recording's fins and tasks."""
     golden = json.loads(record.PREVIOUS.read_text())
     want = [r for r in golden["classical_metrics"] if r["agent"] == "feedforward"]
-    assert len(want) == len(bauv_env.ENV_IDS) * len(record.SEEDS)
+    assert len(want) == len(record.GOLDEN_ENV_IDS) * len(record.SEEDS)
     got, _ = evaluate(
         ["ff-inverse-dynamics"],
-        list(bauv_env.ENV_IDS),
+        list(record.GOLDEN_ENV_IDS),
         list(record.SEEDS),
         env_kwargs={"actuator": "fins-linear", **record.PREVIOUS_KWARGS},
         progress=False,

@@ -443,7 +443,7 @@ def test_compare_writes_the_report(tmp_path):
     assert (tmp_path / "evaluate" / "metrics.json").is_file()
     for env_id in COMPARE_ENV_IDS:
         assert env_id in text
-    assert "PPO beat PID" in text or "PPO did not beat PID" in text
+    assert any(w in text for w in ("ppo beat pid", "ppo did not beat pid", "not separated"))
 
 
 def test_sb3_trains_on_the_native_vector_env_adapter():

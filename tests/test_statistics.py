@@ -2,13 +2,18 @@
 
 Each test checks a number against an independent reference (scipy, numpy, normal theory, a
 hand count) or a property that a wrong implementation would break: the direction of "better",
-the resampling of tasks, the pairing of episodes, the errors before any work.
+the resampling of tasks, the pairing of episodes, the errors before any work. The module's
+vectorised bootstrap is checked against the rliable route it reproduces (kept here as the
+reference: rliable's get_interval_estimates and arch's conf_int, resample by resample) and
+against numbers pinned from that route.
 """
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
+import warnings
 
 import matplotlib
 import numpy as np
@@ -187,6 +192,12 @@ def test_the_vectorised_poi_is_rliables():
     y = rng.integers(0, 5, size=(3, 30)).astype(float)
     y[:, 0] = x[:3, 0]  # a task with the same values (not run for run: shapes differ)
     assert st._poi(x, y)[0] == pytest.approx(metrics.probability_of_improvement(x, y), abs=1e-12)
+    # the point estimate, by counting, is rliable's float exactly (ties, and rliable's special
+    # case of two agents that agree run for run on a task)
+    z = x.copy()
+    z[:, 1] = z[::-1, 1]  # the same values, not run for run
+    for a, b in [(x, y), (y, x), (x, z), (x, x), (-x, -y), (x[:1], y[:1]), (x[:, :1], y[:, :1])]:
+        assert st._poi_point(a, b) == metrics.probability_of_improvement(a, b)
 
 
 def test_poi_interval_resamples_tasks_by_default_and_runs_only_as_rliable_does():
@@ -203,6 +214,222 @@ def test_poi_interval_resamples_tasks_by_default_and_runs_only_as_rliable_does()
     # reproducible
     assert st.probability_of_improvement(x, y, reps=REPS, seed=4) == (
         st.probability_of_improvement(x, y, reps=REPS, seed=4)
+    )
+
+
+# ------------------------------------------- the vectorised bootstrap reproduces rliable's
+
+
+@contextlib.contextmanager
+def _legacy_seed(seed):
+    """The global generator seeded for the block, as rliable 1.2.0 needs (it draws from it),
+    and a RandomState to hand to it; the caller's state put back."""
+    saved = np.random.get_state()  # noqa: NPY002
+    np.random.seed(seed)  # noqa: NPY002
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+            yield np.random.RandomState(seed)  # noqa: NPY002
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
+
+
+def _rliable_interval_estimates(a, reps, confidence, seed):
+    """The reference: rliable's stratified bootstrap (task_bootstrap=True) of its mean, IQM and
+    median with arch's percentile interval, resample by resample: (point, low, high)."""
+    from rliable import library, metrics
+
+    def func(s):
+        return np.array(
+            [metrics.aggregate_mean(s), metrics.aggregate_iqm(s), metrics.aggregate_median(s)]
+        )
+
+    with _legacy_seed(seed) as rng:
+        point, interval = library.get_interval_estimates(
+            {"a": a},
+            func,
+            method="percentile",
+            task_bootstrap=True,
+            reps=reps,
+            confidence_interval_size=confidence,
+            random_state=rng,
+        )
+    ci = np.asarray(interval["a"], dtype=float).reshape(2, -1)
+    return np.asarray(point["a"], dtype=float), ci[0], ci[1]
+
+
+def _paired_task_bootstrap():
+    """The reference for task_bootstrap=True: rliable's StratifiedIndependentBootstrap with
+    the tasks resampled by one draw shared by X and Y, before the runs of each."""
+    from rliable import library
+
+    class PairedTaskBootstrap(library.StratifiedIndependentBootstrap):
+        def update_indices(self):
+            tasks = self._args_shapes[0][1]
+            task_idx = np.random.choice(tasks, (1, tasks), replace=True)  # noqa: NPY002
+            pos = [
+                (np.random.choice(n, shape, replace=True), task_idx)  # noqa: NPY002
+                for n, shape in zip(self._num_arg_items, self._args_shapes, strict=True)
+            ]
+            return pos, {}
+
+    return PairedTaskBootstrap
+
+
+def _rliable_poi(x, y, lower_is_better, task_bootstrap, reps, confidence, seed):
+    """The reference probability of improvement: rliable's metric, and arch's percentile
+    interval of the module's _poi over the resamples, one by one: (p, low, high)."""
+    from rliable import library, metrics
+
+    if lower_is_better:
+        x, y = -x, -y
+    p = metrics.probability_of_improvement(x, y)
+    with _legacy_seed(seed) as rng:
+        if task_bootstrap:
+            bs = _paired_task_bootstrap()(x, y, random_state=rng)
+            ci = bs.conf_int(st._poi, reps=reps, size=confidence, method="percentile")
+        else:
+            _, interval = library.get_interval_estimates(
+                {"poi": [x, y]},
+                st._poi,
+                method="percentile",
+                reps=reps,
+                confidence_interval_size=confidence,
+                random_state=rng,
+            )
+            ci = interval["poi"]
+    ci = np.asarray(ci, dtype=float).reshape(2, -1)
+    return p, ci[0, 0], ci[1, 0]
+
+
+def _same(a, b):
+    """Equal to within the rounding of the aggregates (in practice, bit for bit)."""
+    np.testing.assert_allclose(np.asarray(a, float), np.asarray(b, float), rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("shape", [(3, 10), (1, 10), (5, 7), (2, 1), (1, 1), (200, 2)])
+def test_the_draws_are_rliables_update_indices_in_order(shape):
+    from rliable import library
+
+    runs, tasks = shape
+    reps = 40
+    bs = library.StratifiedBootstrap(np.zeros(shape), task_bootstrap=True)
+    with _legacy_seed(5):
+        ref = []
+        for _ in range(reps):
+            i, t = bs.update_indices()
+            assert i.shape == shape and t.shape == (1, tasks)
+            ref.append(np.concatenate([i.ravel(), t.ravel()]))
+    bounds = np.array([runs] * (runs * tasks) + [tasks] * tasks)
+    with _legacy_seed(5):  # in two blocks, as the module may split them
+        got = np.concatenate([st._draw(bounds, 15), st._draw(bounds, reps - 15)])
+    np.testing.assert_array_equal(got, np.array(ref))
+    # the probability of improvement's: tasks, then X's runs, then Y's (runs_y = 2)
+    bs = _paired_task_bootstrap()(np.zeros(shape), np.zeros((2, tasks)))
+    with _legacy_seed(6):
+        ref = []
+        for _ in range(reps):
+            ((ix, t), (iy, t2)), _ = bs.update_indices()
+            assert t is t2
+            ref.append(np.concatenate([t.ravel(), ix.ravel(), iy.ravel()]))
+    bounds = np.array([tasks] * tasks + [runs] * (runs * tasks) + [2] * (2 * tasks))
+    with _legacy_seed(6):
+        got = st._draw(bounds, reps)
+    np.testing.assert_array_equal(got, np.array(ref))
+
+
+# (runs, tasks) arrays with ties and skew, the confidence and seed to use
+_ROUTE_CASES = [
+    ((3, 10), 0.95, 0),
+    ((1, 12), 0.9, 7),
+    ((5, 7), 0.5, 2**32 - 1),
+    ((2, 1), 0.95, 3),
+    ((1, 1), 0.95, 4),
+]
+
+
+@pytest.mark.parametrize("shape, confidence, seed", _ROUTE_CASES)
+def test_interval_estimates_are_rliables_route(shape, confidence, seed):
+    rng = _rng(sum(shape))
+    a = np.round(rng.gamma(2.0, 3.0, size=shape), 1)  # rounded: ties
+    reps = st.REPS_MIN + 17  # the percentiles fall between resamples
+    point, low, high = _rliable_interval_estimates(a, reps, confidence, seed)
+    e = st.interval_estimates({"a": a}, reps=reps, confidence=confidence, seed=seed)["a"]
+    for i, key in enumerate(("mean", "iqm", "median")):
+        _same([e[key], *e[f"{key}_interval"]], [point[i], low[i], high[i]])
+    if shape[0] == 1:  # one run: mean_interval, on the same route
+        m, (lo, hi) = st.mean_interval(a[0], reps=reps, confidence=confidence, seed=seed)
+        _same([m, lo, hi], [point[0], low[0], high[0]])
+
+
+@pytest.mark.parametrize("task_bootstrap", [True, False])
+@pytest.mark.parametrize("runs_x, runs_y, tasks", [(3, 1, 10), (1, 1, 8), (3, 3, 6), (4, 2, 1)])
+def test_probability_of_improvement_is_rliables_route(task_bootstrap, runs_x, runs_y, tasks):
+    rng = _rng(runs_x * 100 + runs_y * 10 + tasks)
+    x = rng.integers(0, 5, size=(runs_x, tasks)).astype(float)  # small integers: many ties
+    y = rng.integers(0, 5, size=(runs_y, tasks)).astype(float)
+    for lower, confidence, seed in [(True, 0.95, 1), (False, 0.8, 9)]:
+        ref = _rliable_poi(x, y, lower, task_bootstrap, 200, confidence, seed)
+        p, (low, high) = st.probability_of_improvement(
+            x,
+            y,
+            lower_is_better=lower,
+            task_bootstrap=task_bootstrap,
+            reps=200,
+            confidence=confidence,
+            seed=seed,
+        )
+        _same([p, low, high], ref)
+
+
+def test_the_numbers_pinned_from_the_rliable_route():
+    """Outputs of the rliable route (the module before it was vectorised) at reps=2000."""
+    x = np.array(
+        [
+            [10.137, 10.886, 1.313, 9.133, 15.799, 7.91, 1.82, 5.192, 1.339, 1.481],
+            [9.376, 3.204, 2.956, 2.832, 4.189, 3.509, 5.223, 5.923, 2.845, 3.597],
+            [11.311, 3.644, 1.709, 16.117, 1.783, 8.568, 5.068, 11.677, 2.339, 7.717],
+        ]
+    )
+    y = np.array([[3.488, 3.418, 4.023, 2.912, 7.931, 2.837, 20.067, 8.619, 12.021, 3.488]])
+    e = st.interval_estimates({"x": x, "y": y}, reps=2000, seed=5)
+    pinned = {
+        "x": [
+            (5.953233333333334, 4.049615833333334, 8.04082083333333),
+            (5.094374999999999, 2.9794453124999998, 7.943057812499997),
+            (6.286833333333334, 2.9259250000000003, 8.709833333333332),
+        ],
+        "y": [
+            (6.8804, 4.087775000000002, 10.559534999999995),
+            (5.1611666666666665, 3.2774791666666667, 9.9392),
+            (3.7554999999999996, 3.2, 9.976),
+        ],
+    }
+    for agent, rows in pinned.items():
+        for key, row in zip(("mean", "iqm", "median"), rows, strict=True):
+            _same([e[agent][key], *e[agent][f"{key}_interval"]], row)
+    p, ci = st.probability_of_improvement(x, y, reps=2000, seed=5)
+    _same([p, *ci], [0.5333333333333333, 0.26666666666666666, 0.7666666666666667])
+    p, ci = st.probability_of_improvement(x, x[:2] + 0.5, task_bootstrap=False, reps=2000, seed=5)
+    _same([p, *ci], [0.6333333333333334, 0.4666666666666666, 0.7833333333333333])
+    m, ci = st.mean_interval(y[0], reps=2000, seed=5)
+    _same([m, *ci], [6.8804, 4.087775000000002, 10.559534999999995])
+
+
+def test_splitting_the_resamples_into_blocks_changes_no_number(monkeypatch):
+    rng = _rng(15)
+    scores = {"a": rng.normal(size=(3, 9)), "b": rng.normal(size=(1, 9))}
+    whole = st.interval_estimates(scores, reps=REPS)
+    poi = st.probability_of_improvement(scores["a"], scores["b"], reps=REPS)
+    poi_runs = st.probability_of_improvement(
+        scores["a"], scores["a"][:2], task_bootstrap=False, reps=REPS
+    )
+    monkeypatch.setattr(st, "_BLOCK", 100)  # a few resamples a block, the last one shorter
+    assert st.interval_estimates(scores, reps=REPS) == whole
+    assert st.probability_of_improvement(scores["a"], scores["b"], reps=REPS) == poi
+    assert (
+        st.probability_of_improvement(scores["a"], scores["a"][:2], task_bootstrap=False, reps=REPS)
+        == poi_runs
     )
 
 
@@ -243,7 +470,7 @@ def test_paired_difference_has_the_known_mean_and_is_narrower_than_unpaired():
 # -------------------------------------------------------------------------------- bad inputs
 
 
-def _no_bootstrap():
+def _no_bootstrap(*args, **kwargs):
     raise AssertionError("the bootstrap ran before the inputs were checked")
 
 
@@ -317,6 +544,7 @@ BAD_CALLS = [
 @pytest.mark.parametrize("call, error, match", BAD_CALLS)
 def test_bad_inputs_get_a_clear_error_before_any_bootstrap(monkeypatch, call, error, match):
     monkeypatch.setattr(st, "_rliable", _no_bootstrap)
+    monkeypatch.setattr(st, "_global_seed", _no_bootstrap)
     with pytest.raises(error, match=match):
         call()
 

@@ -1,10 +1,13 @@
 """``train.py tune`` (agents/tune.py) and the tuned agents (agents/tuned.py).
 
 A study on a toy budget is at least as good as the rule on its training episodes, and the saved
-agent, evaluated independently, scores exactly the reported value; the same seed gives the same
-study (in this process and on two Ray workers); a saved agent reloads bit for bit; an unstable
-candidate is rejected before simulation and a design that raises does not stop the study; bad
-inputs are refused by name before any work.
+agent, evaluated independently, scores exactly the reported value; the median pruner stops bad
+trials after their first episode and the steps they did not run fund more trials, counted
+exactly; the same seed gives the same study, pruning included (in this process and on two Ray
+workers); a saved agent reloads bit for bit; the feedforward agents tune (on the whole run's
+ITAE too) and load as ``ff-*-tuned=DIR``; an unstable candidate is rejected before simulation
+and a design that raises does not stop the study; bad inputs are refused by name before any
+work.
 
 Toy studies: BAUV-HelixCurrent-v0 (838 steps, the tracking window from 30 s of its 41.9 s),
 two training episodes per trial, budgets of a few trials.
@@ -30,7 +33,8 @@ from agents.tuned import make_design, read_tuned, rule_params
 ENV_ID = "BAUV-HelixCurrent-v0"
 EPISODES = 2
 COST = trial_cost(ENV_ID, EPISODES)  # 2 x 838 steps
-STUDY = dict(budget=4 * COST, episodes=EPISODES, batch=2, seed=3, progress=False)
+# prune_startup=1: the pruner acts from the second batch on (the rule's trial has completed)
+STUDY = dict(budget=3 * COST, episodes=EPISODES, batch=2, seed=3, prune_startup=1, progress=False)
 
 
 @pytest.fixture(scope="module")
@@ -43,17 +47,28 @@ def _trials(out):
     return (out / "trials.csv").read_text()
 
 
+def _rows(out):
+    import csv
+
+    with open(out / "trials.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
 def test_the_study_beats_the_rule_and_its_agent_scores_the_reported_value(pid_study):
     out, record = pid_study
     assert record["trials"] >= 4 and record["trials_by_status"]["complete"] >= 1
     assert record["rule_status"] == "complete"
     assert record["best_value"] <= record["rule_value"]
     assert record["steps_used"] <= record["budget"]
-    rows = _trials(out).splitlines()
-    assert rows[0].startswith("number,state,status,value,steps,reason,omega_scale_x")
-    assert sum(int(r.split(",")[4]) for r in rows[1:]) == record["steps_used"]
+    assert record["objective"] == "tracking" and record["objective_metric"] == "itae_track"
+    rows = _rows(out)
+    assert list(rows[0])[:9] == [
+        *("number", "state", "status", "value", "steps", "episodes", "intermediate"),
+        *("reason", "omega_scale_x"),
+    ]
+    assert sum(int(r["steps"]) for r in rows) == record["steps_used"]
     # trial 0 is the rule's own design: the pid agent's gains, bit for bit
-    assert rows[1].startswith("0,COMPLETE,complete,")
+    assert (rows[0]["number"], rows[0]["state"], rows[0]["status"]) == ("0", "COMPLETE", "complete")
     rule = make_design("pid", rule_params("pid", 0.05), 0.05)
     gains = make_agent("pid", bauv_env.make(ENV_ID)).gains
     for k in ("kp", "ki", "kd", "tf"):
@@ -64,6 +79,8 @@ def test_the_study_beats_the_rule_and_its_agent_scores_the_reported_value(pid_st
     assert saved == json.loads(json.dumps(record))
     assert saved["optuna_version"] and saved["sampler"]["seed"] == 3
     assert (out / "manifest.json").is_file()
+    report = (out / "report.md").read_text()
+    assert "objective: tracking" in report and f"{record['steps_used']} of " in report
     # scored again, independently, by the evaluation: the same number, exactly
     records, _ = evaluate([f"pid-tuned={out}", "pid"], [ENV_ID], seeds, progress=False)
     tuned = [r["itae_track"] for r in records if r["agent"] == "pid-tuned"]
@@ -72,14 +89,50 @@ def test_the_study_beats_the_rule_and_its_agent_scores_the_reported_value(pid_st
     assert float(np.mean(pid)) == record["rule_value"]
 
 
+def test_the_pruner_stops_bad_trials_and_their_unrun_steps_stay_in_the_budget(pid_study):
+    """MedianPruner after the first episode: a trial whose first episode is worse than the
+    median of the completed trials' first episodes stops there, costs that episode (exactly the
+    steps it ran), and the steps it did not run pay for more trials."""
+    out, record = pid_study
+    rows = _rows(out)
+    assert record["pruner"] == {
+        "name": "MedianPruner",
+        "n_startup_trials": 1,
+        "n_warmup_steps": 0,
+        "interval_steps": 1,
+        "rungs": [1],
+    }
+    steps = bauv_env.episode_steps(**bauv_env.ENV_IDS[ENV_ID])
+    pruned = [r for r in rows if r["status"] == "pruned"]
+    assert len(pruned) == record["trials_by_status"]["pruned"] >= 2
+    for r in rows:  # what ran is what is counted: whole episodes here (none terminated)
+        assert int(r["steps"]) == int(r["episodes"]) * steps, r
+        ran = {"complete": EPISODES, "pruned": 1, "rejected": 0}[r["status"]]
+        assert int(r["episodes"]) == ran, r
+    # the pruner's rule, from the file: above the median of the earlier completed trials' first
+    # episodes (here the rule's alone: no other trial completes)
+    done = {}
+    for r in rows:
+        n = int(r["number"])
+        first = float(r["intermediate"].split(";")[0].partition(":")[2] or "nan")
+        if r["status"] == "pruned":
+            earlier = [v for m, v in done.items() if m < n]
+            assert earlier and first > float(np.median(earlier)), (r, earlier)
+            assert "MedianPruner" in r["reason"]
+        elif r["status"] == "complete":
+            done[n] = first
+    simulated = sum(r["status"] != "rejected" for r in rows)
+    assert simulated > record["budget"] // COST  # the pruned trials' unrun episodes funded more
+    assert record["steps_used"] == sum(int(r["steps"]) for r in rows) <= record["budget"]
+
+
 def test_the_same_seed_gives_the_same_study(pid_study, tmp_path):
     out, record = pid_study
     again = tune("pid", ENV_ID, tmp_path / "again", **STUDY)
     assert _trials(tmp_path / "again") == _trials(out)
     assert again["best_params"] == record["best_params"]
     assert again["design"] == record["design"]
-    other = tune("pid", ENV_ID, tmp_path / "other", **{**STUDY, "seed": 4, "budget": COST})
-    assert other["training_seeds"] != record["training_seeds"]
+    assert training_seeds(4, EPISODES) != record["training_seeds"]  # another seed, other episodes
 
 
 def test_ray_workers_do_not_change_the_study(pid_study, tmp_path):
@@ -133,6 +186,82 @@ def test_a_saved_agent_reloads_bit_for_bit(pid_study, tmp_path):
         make_agent("pid-tuned", env, path=str(tmp_path / "none"))
 
 
+@pytest.fixture(scope="module")
+def ff_study(tmp_path_factory):
+    """An ff-inverse-dynamics study on the whole run's ITAE, without pruning: 2 trials."""
+    out = tmp_path_factory.mktemp("ff-study")
+    record = tune(
+        "ff-inverse-dynamics",
+        ENV_ID,
+        out,
+        budget=2 * COST,
+        episodes=EPISODES,
+        batch=2,
+        objective="whole",
+        pruner="none",
+        progress=False,
+    )
+    return out, record
+
+
+def test_the_feedforward_agents_tune_on_the_pid_gains_and_load(ff_study, tmp_path):
+    out, record = ff_study
+    assert record["agent"] == "ff-inverse-dynamics" and record["pruner"] is None
+    assert record["objective"] == "whole" and record["objective_metric"] == "itae"
+    assert record["best_value"] <= record["rule_value"]
+    assert record["rule_params"] == rule_params("pid", 0.05)  # the PID's search and rule
+    for r in _rows(out):  # no rungs: a simulated trial runs its episodes as one unit
+        assert r["intermediate"] == "" and r["episodes"] in ("0", str(EPISODES)), r
+    # trial 0 is the ff-inverse-dynamics agent itself, and the saved agent scores the value
+    seeds = record["training_seeds"]
+    records, _ = evaluate(
+        [f"ff-inverse-dynamics-tuned={out}", "ff-inverse-dynamics"], [ENV_ID], seeds, progress=False
+    )
+    tuned = [r["itae"] for r in records if r["agent"] == "ff-inverse-dynamics-tuned"]
+    rule = [r["itae"] for r in records if r["agent"] == "ff-inverse-dynamics"]
+    assert float(np.mean(tuned)) == record["best_value"]
+    assert float(np.mean(rule)) == record["rule_value"]
+    assert [r["itae_track"] for r in records[:EPISODES]] == record["best_itae_track"]
+    env = bauv_env.make(ENV_ID)
+    a = make_agent("ff-inverse-dynamics-tuned", env, path=str(out))
+    b = make_agent("ff-inverse-dynamics-tuned", env, path=str(out / "tuned.json"))
+    assert type(a).__name__ == "InverseDynamicsFeedforwardAgent"
+    obs = np.random.default_rng(1).normal(size=(8, env.observation_space.shape[0]))
+    for _ in range(3):
+        a1, _ = a.predict(obs, episode_start=np.zeros(8, bool))
+        a2, _ = b.predict(obs, episode_start=np.zeros(8, bool))
+        assert a1.tobytes() == a2.tobytes()
+    with pytest.raises(ValueError, match="holds a tuned ff-inverse-dynamics agent.*ff-inverse"):
+        make_agent("pid-tuned", env, path=str(out))
+    # ff-disturbance: a one-trial study (the rule) is the ff-disturbance agent, bit for bit
+    dout = tmp_path / "ffd"
+    one = tune("ff-disturbance", ENV_ID, dout, budget=trial_cost(ENV_ID, 1), episodes=1)
+    assert one["trials"] == 1 and one["best_trial"] == 0
+    tuned = make_agent("ff-disturbance-tuned", env, path=str(dout))
+    plain = make_agent("ff-disturbance", env)
+    assert type(tuned) is type(plain)
+    t1, _ = tuned.predict(obs, episode_start=np.ones(8, bool))
+    t2, _ = plain.predict(obs, episode_start=np.ones(8, bool))
+    assert t1.tobytes() == t2.tobytes()
+    # compare --extra-agents takes it, by its absolute folder
+    from agents.compare import _check_extra
+
+    assert _check_extra([f"ff-disturbance-tuned={dout}"]) == [
+        f"ff-disturbance-tuned={dout.resolve()}"
+    ]
+    # an env without the measured current is refused by name before any work
+    with pytest.raises(ValueError, match="needs the measured current"):
+        tune(
+            "ff-disturbance",
+            ENV_ID,
+            tmp_path / "nocurrent",
+            budget=COST,
+            episodes=EPISODES,
+            env_kwargs={"observe_current": False},
+        )
+    assert not (tmp_path / "nocurrent").exists()
+
+
 def _config(params):
     return {
         "agent": "pid",
@@ -171,15 +300,17 @@ def test_an_unstable_candidate_is_rejected_before_simulation(monkeypatch, tmp_pa
     monkeypatch.setattr(
         tune_module, "screen", lambda agent, d, dt: None if d["tf"][0] == 0.05 else "no margin"
     )
-    record = tune("pid", ENV_ID, tmp_path / "s", budget=2 * COST, episodes=EPISODES, batch=4)
+    record = tune(
+        "pid", ENV_ID, tmp_path / "s", budget=2 * COST, episodes=EPISODES, batch=4, progress=False
+    )
     assert record["best_trial"] == 0 and record["best_value"] == record["rule_value"]
     by = record["trials_by_status"]
     assert by["complete"] == 1 and by["rejected"] >= 1 and by["failed"] >= 1
     assert record["trials"] == 4 * 2 + 20  # max_trials: the study of rejections ends
     assert record["steps_used"] == COST
     rows = _trials(tmp_path / "s")
-    assert ",PRUNED,rejected,,0,no margin," in rows
-    assert ",FAIL,failed,,0,LinAlgError: a design that raises," in rows
+    assert ",PRUNED,rejected,,0,0,,no margin," in rows
+    assert ",FAIL,failed,,0,0,,LinAlgError: a design that raises," in rows
 
 
 def test_bad_inputs_are_refused_by_name_before_any_work(tmp_path, capsys):
@@ -199,6 +330,12 @@ def test_bad_inputs_are_refused_by_name_before_any_work(tmp_path, capsys):
         (["--agent", "pid", "--budget", "9", "--episodes", "0"], "argument --episodes"),
         (["--agent", "pid", "--budget", "9", "--seed", "-1"], "argument --seed"),
         (["--agent", "pid", "--budget", "9"], "error: budget 9 env steps is less than one"),
+        (["--agent", "pid", "--budget", "9", "--objective", "rmse"], "argument --objective"),
+        (["--agent", "pid", "--budget", "9", "--pruner", "hyperband"], "argument --pruner"),
+        (["--agent", "pid", "--budget", "9", "--rungs", "0"], "argument --rungs"),
+        (["--agent", "pid", "--budget", "9", "--prune-startup", "-1"], "--prune-startup"),
+        (["--agent", "pid", "--budget", "9", "--episodes", "2", "--rungs", "2"], "error: rungs"),
+        (["--agent", "pid", "--budget", "9", "--rungs", "3,2"], "error: rungs must be incr"),
     ):
         rc, err = cli(*flags)
         assert rc == 2 and said in err, (flags, err)
@@ -249,16 +386,17 @@ def test_the_randomised_study_runs_the_protocols_training_distribution(monkeypat
     assert record["rule_status"] != "complete" or math.isfinite(record["rule_value"])
 
 
-def test_a_tuned_agent_is_scored_by_robustness(pid_study, tmp_path):
+def test_a_tuned_agent_is_scored_by_robustness(pid_study, ff_study, tmp_path):
     """robustness takes a tuned study like a trained policy, and keys its shards on the study's
     file (a new study in the same folder is a new unit)."""
     from agents.robustness import agent_files_sha256, robustness
 
     out, _ = pid_study
+    ff, _ = ff_study
     spec = f"pid-tuned={out}"
     assert agent_files_sha256(spec) == hashlib.sha256((out / "tuned.json").read_bytes()).hexdigest()
     robustness(
-        [spec, "pid"],
+        [spec, f"ff-inverse-dynamics-tuned={ff}"],
         "robustness-v1",
         ["BAUV-Lemniscate-v0"],
         tmp_path / "rob",
@@ -268,7 +406,7 @@ def test_a_tuned_agent_is_scored_by_robustness(pid_study, tmp_path):
         plots=False,
     )
     records = json.loads((tmp_path / "rob" / "records.json").read_text())
-    assert [r["agent"] for r in records] == ["pid-tuned"] * 15 + ["pid"] * 15
+    assert [r["agent"] for r in records] == ["pid-tuned"] * 15 + ["ff-inverse-dynamics-tuned"] * 15
     summary = json.loads((tmp_path / "rob" / "summary.json").read_text())
     assert summary["BAUV-Lemniscate-v0"]["sweep-sensing_delay"]["pid-tuned"]["factor"] == (
         "sensing_delay"

@@ -37,6 +37,15 @@ sys.path.insert(0, str(ROOT))
 
 CLASSICAL = ("pid", "hinf", "ff-disturbance", "ff-inverse-dynamics", "zero")
 SEEDS = (0, 1)
+# The env ids the golden files were recorded on (the five of issue #11); ids registered since
+# (the reference mix and the lawnmower, issue #15) have their own tests, not a recording.
+GOLDEN_ENV_IDS = (
+    "BAUV-Lemniscate-v0",
+    "BAUV-LemniscateCurrent-v0",
+    "BAUV-Helix-v0",
+    "BAUV-HelixCurrent-v0",
+    "BAUV-Step-v0",
+)
 ACTUATORS = ("fins", "ideal", "fins-resolved", "fins-linear", "fins-linear-resolved")
 # (steps, vector envs) per actuator mode: the resolved fins are slower
 ROLLOUT = {
@@ -86,10 +95,9 @@ def _hash(*arrays) -> str:
 
 
 def classical_metrics() -> list[dict]:
-    import bauv_env
     from agents.evaluation import evaluate
 
-    records, _ = evaluate(list(CLASSICAL), list(bauv_env.ENV_IDS), list(SEEDS), progress=False)
+    records, _ = evaluate(list(CLASSICAL), list(GOLDEN_ENV_IDS), list(SEEDS), progress=False)
     # float() keeps every bit through JSON (repr of a double round-trips)
     return [{k: (float(v) if isinstance(v, float) else v) for k, v in r.items()} for r in records]
 
