@@ -281,9 +281,9 @@ class PolicyFiles:
 
 
 def _folder_files(p: Path, allow_pickle: bool, name: str = "ppo") -> PolicyFiles:
-    for name in (CHECKPOINT_STATE, MANIFEST):
-        if (p / name).is_file():
-            state = read_manifest(p, name, legacy_ok=allow_pickle)
+    for manifest in (CHECKPOINT_STATE, MANIFEST):
+        if (p / manifest).is_file():
+            state = read_manifest(p, manifest, legacy_ok=allow_pickle)
             return PolicyFiles(p / state["model"], p / state["vecnormalize"], state)
     if (p / MODEL_FILE).is_file():  # the format before: model.zip + vecnormalize.pkl
         if not (p / LEGACY_STATS_FILE).is_file():

@@ -389,7 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--authority",
         type=float,
         default=None,
-        help="the residual's share of each channel's capacity, in (0, 1] (default 0.25)",
+        help="the residual's share of each channel's capacity, in (0, 1] (default 0.05)",
     )
     t.add_argument(
         "--total-timesteps",

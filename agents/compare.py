@@ -282,6 +282,12 @@ def compare(
     """
     seeds, train_seeds = _check(out, seeds, train_seeds, resume, overwrite)
     extra = _check_extra(extra_agents)
+    if residual is None and residual_timesteps is not None:
+        with user_input():
+            raise ValueError(
+                f"residual_timesteps ({residual_timesteps}) is the residual runs' budget: give "
+                "residual (--residual BASE) with it"
+            )
     if residual is not None:
         from .residual import DEFAULT_AUTHORITY, check_residual
 
@@ -323,10 +329,11 @@ def compare(
         for s in train_seeds
     ]
     if residual is not None:  # PPO's run with residual-ppo.yml's changes and its base agent
-        from .residual import residual_overrides
+        from .residual import merge_entries, residual_overrides
 
         budget = residual_timesteps or train_units[0].config["total_timesteps"]
-        residual_hp = json.loads(json.dumps({**hp, **residual_overrides(), "residual": residual}))
+        changes = {**residual_overrides(), "residual": residual}
+        residual_hp = json.loads(json.dumps(merge_entries(hp, changes)))
         train_units += [
             Unit("train", {**unit.config, "total_timesteps": budget, "hyperparams": residual_hp})
             for unit in train_units

@@ -243,8 +243,8 @@ def _report(
         f"training seeds ({train_seeds}), "
         f"{steps[0]} env steps each ({', '.join(f'{w / 60:.1f}' for w in walls)} min per run); "
         f"training took {t_train / 60:.1f} min of wall time, the evaluation of "
-        f"{len(classical)} classical agents and {n_runs * len(learned)} learned policies x "
-        f"{len(env_ids)} envs x "
+        f"{len(classical)} classical or extra agents and {n_runs * len(learned)} learned "
+        f"policies x {len(env_ids)} envs x "
         f"{len(seeds)} evaluation seeds {t_eval:.0f} s. Evaluation seeds {seeds}; training "
         "never saw them (its envs reset from seeds 10 000 000 + 1000 x seed + i, its learning "
         "curve evaluates seeds 1000+).",

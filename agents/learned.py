@@ -25,7 +25,8 @@ from .usage import user_input
 
 __all__ = ["LearnedAgent", "exact_forward", "load_learned", "algorithm_of", "SPEC_OF"]
 
-# The agent spec that loads each algorithm's folders (a residual PPO run: residual-ppo).
+# The agent spec that loads each algorithm's folders, for messages (a residual PPO's folder
+# loads as residual-ppo instead: agents.residual).
 SPEC_OF = {"ppo": "ppo", "sac": "sac"}
 
 

@@ -7,8 +7,8 @@ The action the fins receive is
 where ``a_base`` is a registered classical agent's normalised action on the same observation
 (the inverse-dynamics feedforward + PID by default) and ``a_res`` the policy's output
 (:func:`residual_action`, the one place this sum is written). ``authority`` is the fraction of
-each channel's capacity the policy may add or remove: 0.25 by default, so the policy can
-correct the base agent by up to a quarter of the fins' force but never take the vehicle over
+each channel's capacity the policy may add or remove: 0.05 by default (2-3.5 N), so the policy
+can correct the base agent by a twentieth of the fins' force but never take the vehicle over
 from it. The residual policy is a PPO whose output layer starts at zero (weights and bias), so
 the untrained residual's deterministic action is exactly 0 and the agent is its base, bit for
 bit (tests/test_residual.py); exploration noise around that zero is what training starts from
@@ -50,6 +50,7 @@ __all__ = [
     "residual_action",
     "check_residual",
     "residual_overrides",
+    "merge_entries",
     "ResidualBase",
     "ResidualAction",
     "ResidualAgent",
@@ -61,9 +62,9 @@ DEFAULT_BASE = "ff-inverse-dynamics"
 agent on the figure-eight (README, Results)."""
 DEFAULT_AUTHORITY = 0.05
 """Fraction of each channel's capacity the residual may add: 2-3.5 N of the fins' 40-70 N,
-the size of the base agent's tracking errors' causes once on the path (the current's
-unmodelled variation, the fins' lag), small enough that no residual, however bad, overrides
-the base agent's feedback. Pilot runs (docs/learned.md): 0.25 and 0.1 tracked worse than 0.05."""
+room to correct the base agent on the path, too little for any residual, however bad, to
+overrule the base agent's feedback. The pilot runs that chose the residual's settings
+(docs/learned.md §2) changed the authority together with other settings: none isolates it."""
 
 HYPERPARAMS_FILE = Path(__file__).with_name("hyperparams") / "residual-ppo.yml"
 """What a residual run changes in ppo.yml's entry (:func:`residual_overrides`)."""
@@ -77,15 +78,32 @@ def residual_action(base, residual, authority: float) -> np.ndarray:
     return np.clip(base + authority * res, -1.0, 1.0).astype(np.float32)
 
 
-def residual_overrides() -> dict:
-    """The overrides of ppo.yml's entry a residual run trains with (``residual-ppo.yml``)."""
+#: The entries merged key by key (as agents.hyperparams merges overrides), not replaced.
+_MAPPINGS = ("env_kwargs", "normalize", "policy_kwargs")
+
+
+def merge_entries(base: dict, over: dict | None) -> dict:
+    """``base`` with ``over`` on top, the mapping entries (``env_kwargs``, ``normalize``,
+    ``policy_kwargs``) merged key by key rather than replaced."""
+    over = over or {}
+    merged = {**base, **over}
+    for key in _MAPPINGS:
+        if isinstance(base.get(key), dict) and isinstance(over.get(key), dict):
+            merged[key] = {**base[key], **over[key]}
+    return merged
+
+
+def residual_overrides(over: dict | None = None) -> dict:
+    """The overrides of ppo.yml's entry a residual run trains with (``residual-ppo.yml``), with
+    ``over`` on top; the mapping entries (``env_kwargs``, ...) are merged key by key, so that
+    ``over={"env_kwargs": {"max_error": 5.0}}`` keeps the residual's reward."""
     import yaml
 
     with open(HYPERPARAMS_FILE, encoding="utf-8") as f:
         overrides = yaml.safe_load(f)
     if not isinstance(overrides, dict):
         raise ValueError(f"{HYPERPARAMS_FILE}: expected a mapping of overrides, got {overrides!r}")
-    return overrides
+    return merge_entries(overrides, over)
 
 
 def check_residual(spec) -> dict:
@@ -152,7 +170,7 @@ class ResidualAction(gym.Wrapper):
     every step, on the observation the wrapper last returned.
 
     ``gym.make("BAUV-Lemniscate-v0")`` wrapped as ``ResidualAction(env, base="ff-inverse-
-    dynamics", authority=0.25)`` is the training env of one sub-env of a residual run, and
+    dynamics", authority=0.05)`` is the training env of one sub-env of a residual run, and
     ``action = 0`` steps it exactly as the base agent would (tested).
     """
 

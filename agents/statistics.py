@@ -630,7 +630,7 @@ def _check_axes(ax) -> None:
 def plot_intervals(ax, estimates: Mapping, *, metric: str = "iqm", label: str | None = None):
     """Draw ``estimates`` (from :func:`interval_estimates`) on ``ax``: one row per agent, its
     ``metric`` ("mean", "iqm" or "median") as a point on its interval as a bar, the first agent
-    at the top. ``label`` names the score and its unit on the x axis ("ITAE (m·s)"). Each row is
+    at the top. ``label`` names the score and its unit on the x axis ("ITAE (m s²)"). Each row is
     one Line2D (the point, in ``ax.lines``) and one LineCollection (the bar). Returns ``ax``."""
     _check_axes(ax)
     metric = choice("metric", metric, _STATISTICS)

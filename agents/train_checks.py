@@ -174,6 +174,11 @@ def resume_settings(cfg, state: dict, where: str) -> tuple[dict, int]:
             f"{saved}"
         )
     hp, seed = copy.deepcopy(state["hyperparams"]), int(state["seed"])
+    if cfg.agent == "residual-ppo" and not hp.get("residual"):
+        raise UsageError(
+            f"the checkpoint {where} is of a plain PPO run (no residual base agent), got --agent "
+            "residual-ppo: a resumed run keeps its settings; resume it with --agent ppo"
+        )
     conflicts = []
     if cfg.seed is not None and cfg.seed != seed:
         conflicts.append(f"--seed {cfg.seed} (the run's seed is {seed})")

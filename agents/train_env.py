@@ -110,7 +110,8 @@ class BAUVBatchVecEnv(VecEnv):
     through ``reset(options={"reset_mask": ...})`` (the same draws, from the same per-env RNG,
     as a single ``BAUVEnv.reset()``), so that sub-env i follows the episodes of a single env seeded
     ``seed + i`` (``tests/test_ppo.py`` checks this against DummyVecEnv) as long as episodes end
-    on a repeat boundary, as the defaults' time limits do (see ``action_repeat``).
+    on a repeat boundary (see ``action_repeat``: the mix's 1 200-step episodes do, the
+    figure-eight's 2 011 and the helix's 838 do not).
 
     Use it as any SB3 VecEnv (``gym.make_vec(..., vectorization_mode="vector_entry_point")``
     gives a gymnasium ``VectorEnv``, which SB3 does not take)::
@@ -133,8 +134,13 @@ class BAUVBatchVecEnv(VecEnv):
         :class:`ActionRepeat`). An episode that ends inside a repeat is reset at once and the
         rest of the repeat runs on the new episode with the held action (fewer than
         ``action_repeat`` control steps from its start; the DummyVecEnv path instead starts
-        the new episode with the next action). With episodes a whole number of repeats long,
-        as the defaults are, this happens only after a failure.
+        the new episode with the next action). It happens after a failure, and at every time
+        limit that is not a whole number of repeats: on ``BAUV-ReferenceMix-v0`` (1 200 steps,
+        ``compare``'s training env) never at the time limit; on the figure-eight (2 011 steps,
+        3 past a multiple of 4) and the helix (838, 2 past) the first 3 or 2 control steps of
+        each new episode run on the previous episode's held action, and a new episode's
+        decisions are 1-3 steps off the grid an evaluation decides on. Known, not fixed: the
+        native vector env cannot hold one sub-env still while the others step.
     merge_groups : bool
         Run groups that differ only in ``start`` and ``current`` (the training mix of
         ``ppo.yml``) as ONE native vector env (default), with a start mode and a scenario

@@ -129,7 +129,7 @@ class TrainConfig:
     base: str | None = None
     """The residual run's base agent, a classical agent (None: ``ff-inverse-dynamics``)."""
     authority: float | None = None
-    """The residual's share of each channel's capacity, in (0, 1] (None: 0.25)."""
+    """The residual's share of each channel's capacity, in (0, 1] (None: 0.05)."""
     total_timesteps: int | None = None
     """Control steps (dt = 0.05 s) to train for, summed over the envs, whatever the action
     repeat; None: the hyperparameter file's value (``n_timesteps * k`` in the zoo's form, see
@@ -512,7 +512,7 @@ def train(cfg: TrainConfig) -> dict:
             hyperparams = cfg.hyperparams
             if cfg.agent == "residual-ppo" and not isinstance(hyperparams, (str, os.PathLike)):
                 # ppo.yml's entry with residual-ppo.yml's changes, then the caller's
-                hyperparams = {**residual_overrides(), **(hyperparams or {})}
+                hyperparams = residual_overrides(hyperparams)
             hp = load_hyperparams(cfg.env_id, hyperparams, algo=algo)
             if cfg.randomise is not None:
                 hp["env_kwargs"] = {**hp["env_kwargs"], "scenario": f"{cfg.randomise}/train"}

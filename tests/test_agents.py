@@ -21,6 +21,15 @@ from agents.evaluation import evaluate, rollout, score
 from agents.registry import scored_agents
 
 IDS = list(bauv_env.ENV_IDS)
+# Whole episodes of every classical agent: every id without a current, and the current variants
+# of the figure-eight and the helix (those of the mix and the lawnmower add the same current to
+# shapes already run here, at 5 episodes of up to 2 011 steps each).
+STABILITY_IDS = [
+    i
+    for i in IDS
+    if bauv_env.ENV_IDS[i]["current"] == "none"
+    or bauv_env.ENV_IDS[i]["trajectory"] in ("lemniscate", "helix")
+]
 # every agent built from the env alone (no trained files): the classical ones and the
 # references, each once (an alias such as "feedforward" is the agent it names: not run twice)
 WITHOUT_PATH = [
@@ -76,7 +85,7 @@ def test_agent_rejects_a_foreign_observation():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", STABILITY_IDS)
 @pytest.mark.parametrize("name", CLASSICAL)
 def test_classical_agents_are_stable_on_every_env(env_id, name):
     env = bauv_env.make(env_id)

@@ -117,6 +117,7 @@ def test_statistics_give_each_learned_agent_its_probability_of_improvement():
         (["--extra-agents", "pid-tuned=/nonexistent"], "/nonexistent"),
         (["--residual", "ppo"], "--residual"),
         (["--residual-timesteps", "0"], "--residual-timesteps"),
+        (["--residual-timesteps", "1000"], "give residual (--residual BASE)"),
     ],
 )
 def test_bad_input_is_refused_before_any_work(tmp_path, capsys, argv, message):

@@ -4,8 +4,6 @@ inside the training envs, the saved run loaded as residual-ppo, and bad input.""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -177,16 +175,6 @@ def test_bad_residual_settings_are_named(spec, match):
         check_residual(spec)
 
 
-def _cli(*args):
-    return subprocess.run(
-        [sys.executable, str(ROOT / "train.py"), *args],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=120,
-    )
-
-
 @pytest.mark.parametrize(
     "args, match",
     [
@@ -195,10 +183,15 @@ def _cli(*args):
         (["--agent", "residual-ppo", "--base", "zero"], "invalid choice: 'zero'"),
     ],
 )
-def test_train_refuses_bad_residual_flags_before_any_work(tmp_path, args, match):
-    proc = _cli("train", "--out", str(tmp_path / "run"), "--quiet", *args)
-    assert proc.returncode != 0
-    assert match in proc.stderr, proc.stderr[-2000:]
+def test_train_refuses_bad_residual_flags_before_any_work(tmp_path, capsys, args, match):
+    from agents.cli import main
+
+    try:
+        status = main(["train", "--out", str(tmp_path / "run"), "--quiet", *args])
+    except SystemExit as exit_:
+        status = exit_.code
+    assert status == 2
+    assert match in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
 
 
