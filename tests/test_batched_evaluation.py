@@ -22,6 +22,10 @@ from agents.policy_forward import ExactDense, ExactMLP
 CLASSICAL = ("pid", "hinf", "ff-disturbance", "ff-inverse-dynamics")
 ENV_IDS = ("BAUV-LemniscateCurrent-v0", "BAUV-Step-v0")
 SEEDS = [0, 1, 2]
+# The figure-eight flown at omega = 1.5 rad/s: 168-step episodes instead of 2 011, the same
+# code path (current, feedforward, PID state) at a twelfth of the one-env side's cost; the
+# step env keeps its whole 1 200 steps.
+SHORT = {"BAUV-LemniscateCurrent-v0": {"omega": 1.5}}
 
 
 def _same_records(one_env, batched):
@@ -45,6 +49,8 @@ def _same_trajectories(one_env, batched):
 
 
 def _evaluate_both(agents, env_id, seeds=SEEDS, env_kwargs=None):
+    if env_kwargs is None:
+        env_kwargs = SHORT.get(env_id)
     kwargs = {"progress": False, "keep_trajectories": True, "env_kwargs": env_kwargs}
     one_env = evaluate(agents, [env_id], seeds, batch_size=None, **kwargs)
     # batches of 2: seeds [0, 1] then [2], two vector envs and a batch boundary
